@@ -1,0 +1,104 @@
+"""A LeRobotDataset held in memory as contiguous tensors, serving windows by vectorized gather.
+
+`LeRobotDataset.__getitem__` builds one window at a time through the Arrow table (a few hundred
+windows/s here). Offline RL on low-dimensional data needs many thousands of windows per update, so
+we read the numeric columns once and index them with tensor arithmetic, on the training device.
+`ds[indices]` returns exactly `default_collate([dataset[i] for i in indices])` for the numeric
+keys, `<key>_is_pad` masks included, with LeRobot's edge rule: a frame outside its episode is
+replaced by the episode's first or last frame and flagged as padding.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import torch
+from lerobot.datasets.feature_utils import check_delta_timestamps, get_delta_indices
+from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+_NUMERIC = {"float16", "float32", "float64", "int8", "int16", "int32", "int64", "uint8", "bool"}
+
+
+class InMemoryWindowDataset:
+    """Windows of a LeRobotDataset (or its loaded episode subset) from in-memory tensors.
+
+    Args:
+        dataset: a loaded `LeRobotDataset`; its episode selection (`episodes=`) is respected.
+        delta_timestamps: `{key: [seconds, ...]}` as for `LeRobotDataset`; keys not listed are
+            returned for the current frame only. `None` means no windows.
+        device: where the tensors live and batches are built.
+    """
+
+    def __init__(
+        self,
+        dataset: LeRobotDataset,
+        delta_timestamps: dict[str, list[float]] | None = None,
+        device: str | torch.device = "cpu",
+    ):
+        self.device = torch.device(device)
+        meta = dataset.meta
+        features = meta.features
+        self.keys = [k for k, ft in features.items() if ft["dtype"] in _NUMERIC and len(ft["shape"]) <= 3]
+        table = dataset.hf_dataset.with_format("numpy", columns=self.keys)[:]
+        self.columns: dict[str, torch.Tensor] = {}
+        for key in self.keys:
+            values = np.asarray(table[key])
+            if tuple(features[key]["shape"]) == (1,):
+                values = values.reshape(-1)  # LeRobot returns shape-(1,) features as scalars
+            self.columns[key] = torch.from_numpy(np.ascontiguousarray(values)).to(self.device)
+
+        # Each row's episode bounds, in rows of this (possibly episode-filtered) table.
+        absolute = table["index"].astype(np.int64)
+        episode_of_row = table["episode_index"].astype(np.int64)
+        episodes = meta.episodes
+        ep_from = np.asarray(episodes["dataset_from_index"], dtype=np.int64)[episode_of_row]
+        ep_to = np.asarray(episodes["dataset_to_index"], dtype=np.int64)[episode_of_row]
+        rows = np.arange(len(absolute), dtype=np.int64)
+        self._row_episode_start = torch.from_numpy(rows - (absolute - ep_from)).to(self.device)
+        self._offset_in_episode = torch.from_numpy(absolute - ep_from).to(self.device)
+        self._episode_length = torch.from_numpy(ep_to - ep_from).to(self.device)
+        self.num_frames = len(absolute)
+        self.episode_indices = np.unique(episode_of_row).tolist()
+
+        self.delta_indices: dict[str, torch.Tensor] = {}
+        if delta_timestamps:
+            unknown = sorted(set(delta_timestamps) - set(self.keys))
+            if unknown:
+                raise KeyError(
+                    f"delta_timestamps names keys the dataset has no numeric column for: {unknown}"
+                )
+            check_delta_timestamps(delta_timestamps, meta.fps, dataset.tolerance_s)
+            self.delta_indices = {
+                key: torch.tensor(deltas, dtype=torch.long, device=self.device)
+                for key, deltas in get_delta_indices(delta_timestamps, meta.fps).items()
+            }
+
+    def __len__(self) -> int:
+        return self.num_frames
+
+    def __getitem__(self, indices: torch.Tensor | Sequence[int]) -> dict[str, torch.Tensor]:
+        rows = torch.as_tensor(indices, dtype=torch.long, device=self.device)
+        if rows.ndim != 1:
+            raise ValueError(f"indices must be 1-D, got shape {tuple(rows.shape)}")
+        batch = {key: column[rows] for key, column in self.columns.items() if key not in self.delta_indices}
+        # Windows: one clamp-and-gather per distinct set of offsets, shared by all keys using it.
+        windows: dict[tuple[int, ...], tuple[torch.Tensor, torch.Tensor]] = {}
+        offset = self._offset_in_episode[rows].unsqueeze(1)
+        length = self._episode_length[rows].unsqueeze(1)
+        start = self._row_episode_start[rows].unsqueeze(1)
+        for key, deltas in self.delta_indices.items():
+            signature = tuple(deltas.tolist())
+            if signature not in windows:
+                wanted = offset + deltas  # (B, W) frame offsets within the episode
+                is_pad = (wanted < 0) | (wanted >= length)
+                windows[signature] = (start + wanted.clamp(min=0).minimum(length - 1), is_pad)
+            window_rows, is_pad = windows[signature]
+            batch[key] = self.columns[key][window_rows]
+            batch[f"{key}_is_pad"] = is_pad
+        return batch
+
+    def sample(self, batch_size: int, generator: torch.Generator | None = None) -> dict[str, torch.Tensor]:
+        """A batch of windows at uniformly random frames (with replacement)."""
+        rows = torch.randint(0, self.num_frames, (batch_size,), generator=generator, device=self.device)
+        return self[rows]

@@ -1,0 +1,20 @@
+import os
+import sys
+from pathlib import Path
+
+import pytest
+
+os.environ.setdefault("HF_HUB_OFFLINE", "1")
+sys.path.insert(0, str(Path(__file__).parent))
+
+from hdf5_fixtures import write_robomimic_hdf5, write_teleop_hdf5  # noqa: E402
+
+
+@pytest.fixture
+def robomimic_file(tmp_path: Path) -> Path:
+    return write_robomimic_hdf5(tmp_path / "lift_low_dim.hdf5")
+
+
+@pytest.fixture
+def teleop_file(tmp_path: Path) -> Path:
+    return write_teleop_hdf5(tmp_path / "open_drawer_demos.hdf5")
