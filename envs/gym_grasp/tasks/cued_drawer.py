@@ -1,0 +1,93 @@
+"""CuedDrawer-v0: a memory diagnostic. Open the drawer that was cued at the start.
+
+The cue (one-hot, left/right) is observable only during the first `CUE_STEPS` control steps,
+while the hand is held still (actions are ignored and `previousAction` reads zeros), so neither
+the hand pose nor the previous action can carry it. After that the two cases look identical, so
+a memoryless policy succeeds at most half the time. Opening the wrong drawer by `WRONG_OPENING`
+ends the episode as a failure.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from gym_grasp.base import GraspEnv
+
+CUE_STEPS = 5
+SUCCESS_OPENING = 0.10  # m: shorter than OpenDrawer's 20 cm so that an episode fits in 40 steps
+WRONG_OPENING = 0.05  # m
+
+
+class CuedDrawerEnv(GraspEnv):
+    xml_file = "cued_drawer.xml"
+    horizon = 40  # the machine expert needs about 20 steps after the cue
+    task_obs_types = ("drawerOpenings", "cue")
+    default_obs_types = ("handPose", "handDofPos", "drawerOpenings", "cue")
+    object_body = "drawer_left"
+    default_hand_pos = (0.52, 0.0, 0.25)
+    default_fingers = (0.0, 0.0, 0.6, 0.6, 0.6)
+    hold_steps = CUE_STEPS
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(**kwargs)
+        m = self.model
+        self._slides = [m.joint(f"drawer_{s}_slide").qposadr[0] for s in ("left", "right")]
+        self._handles = [m.site(f"drawer_{s}_handle").id for s in ("left", "right")]
+        self._lamps = [m.geom(f"cue_{s}").id for s in ("left", "right")]
+        self.target = 0
+
+    def _task_reset(self) -> None:
+        # drawn after the hand offset, from the same seeded generator: independent of the hand pose
+        self.target = int(self.np_random.integers(2))
+        self._update_lamps()
+
+    def _update_lamps(self) -> None:
+        cue = self.cue()
+        for i, geom in enumerate(self._lamps):
+            self.model.geom_rgba[geom] = (0.1, 0.9, 0.2, 1) if cue[i] else (0.2, 0.2, 0.2, 1)
+
+    def cue(self) -> np.ndarray:
+        c = np.zeros(2)
+        if self._steps < CUE_STEPS:
+            c[self.target] = 1.0
+        return c
+
+    def openings(self) -> np.ndarray:
+        return self.data.qpos[self._slides].copy()
+
+    def _task_obs(self, obs_type: str) -> np.ndarray:
+        if obs_type == "drawerOpenings":
+            return self.openings()
+        if obs_type == "cue":
+            return self.cue()
+        raise KeyError(obs_type)
+
+    def step(self, action: np.ndarray):  # type: ignore[override]
+        out = super().step(action)
+        self._update_lamps()
+        return out
+
+    def _success(self) -> bool:
+        return bool(self.openings()[self.target] >= SUCCESS_OPENING)
+
+    def _failure(self) -> bool:
+        return bool(self.openings()[1 - self.target] >= WRONG_OPENING)
+
+    def _dense_reward(self) -> float:
+        handle = self.data.site_xpos[self._handles[self.target]]
+        reach = np.linalg.norm(self.palm_pose()[0] - handle)
+        o = self.openings()
+        return float(-reach + 10.0 * min(o[self.target], SUCCESS_OPENING) - 10.0 * o[1 - self.target])
+
+    def _task_info(self) -> dict[str, Any]:
+        return {"target_drawer": self.target, "wrong_drawer_opened": self._failure()}
+
+    def expert_state(self) -> dict[str, Any]:
+        return {
+            "handle_pos": [self.data.site_xpos[h].copy() for h in self._handles],
+            "opening": self.openings(),
+            "goal_opening": SUCCESS_OPENING,
+            "target_drawer": self.target,
+        }

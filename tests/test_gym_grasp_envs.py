@@ -1,0 +1,180 @@
+"""Behaviour of the MuJoCo gym-grasp tasks: API, control law, success conditions, determinism."""
+
+from __future__ import annotations
+
+import gym_grasp
+import gymnasium as gym
+import numpy as np
+import pytest
+from gym_grasp.base import FINGER_STEP, POS_STEP
+from gym_grasp.experts import expert_action, task_state
+from gym_grasp.obs_spec import OBS_SIZES, split_robot_object
+from gymnasium.utils.env_checker import check_env
+
+TASKS = sorted(gym_grasp.TASKS)
+
+
+def run_expert(env, task: str, stop=None, max_steps: int | None = None):
+    """Roll the scripted expert; `stop(env)` switches to zero actions (a deliberate near miss)."""
+    info: dict = {}
+    steps = max_steps or env.horizon
+    stopped = False
+    for t in range(steps):
+        stopped = stopped or (stop is not None and stop(env))
+        a = np.zeros(11) if stopped else expert_action(task, task_state(env))
+        _, reward, terminated, truncated, info = env.step(a)
+        if terminated or truncated:
+            return t + 1, reward, terminated, truncated, info
+    return steps, reward, terminated, truncated, info
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_check_env(task: str) -> None:
+    env = gym_grasp.make_raw(task)
+    check_env(env, skip_render_check=True)
+    env.close()
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_registered_and_observation_layout(task: str) -> None:
+    env = gym.make(f"gym_grasp/{task}")
+    assert env.spec.max_episode_steps == gym_grasp.TASKS[task][1]
+    raw = env.unwrapped
+    obs, info = env.reset(seed=3)
+    robot, objects = split_robot_object(raw.obs_types)
+    # agent_pos / environment_state are the per-type values concatenated in selection order
+    assert np.allclose(obs["agent_pos"], np.concatenate([info["obs"][t] for t in robot]), atol=1e-6)
+    assert np.allclose(obs["environment_state"], np.concatenate([info["obs"][t] for t in objects]), atol=1e-6)
+    for t, v in info["obs"].items():
+        assert v.shape == (OBS_SIZES[t],)
+    assert info["is_success"] is False and "dense_reward" in info
+    env.close()
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_every_available_type_observes(task: str) -> None:
+    env = gym_grasp.make_raw(task, obs_types=list(gym_grasp.make_raw(task).available_obs_types()))
+    obs, info = env.reset(seed=0)
+    _, _, _, _, info = env.step(env.action_space.sample())
+    assert set(info["obs"]) == set(env.available_obs_types())
+    n_robot = sum(OBS_SIZES[t] for t in env.robot_types)
+    assert obs["agent_pos"].shape == (n_robot,)
+    quat = info["obs"]["handPose"][3:]
+    assert np.isclose(np.linalg.norm(quat), 1.0)
+
+
+def test_bad_input_raises() -> None:
+    env = gym_grasp.make_raw("OpenDrawer-v0")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="NaN"):
+        env.step(np.full(11, np.nan))
+    with pytest.raises(ValueError, match="shape"):
+        env.step(np.zeros(7))
+    with pytest.raises(ValueError, match="no observation type"):
+        gym_grasp.make_raw("OpenDrawer-v0", obs_types=["handPose", "fullCupPose"])
+    with pytest.raises(ValueError, match="unknown gym-grasp task"):
+        gym_grasp.make_raw("OpenFridge-v0")
+
+
+def test_relative_control_and_clipping() -> None:
+    """One unit +x action moves the wrist target by 2.5/90 m; an action of 5 is clipped to 1."""
+    env = gym_grasp.make_raw("OpenDrawer-v0")
+    env.reset(seed=0)
+    start = env._target_pos.copy()
+    fingers = env._finger_target.copy()
+    a = np.zeros(11)
+    a[0] = 5.0
+    a[8] = -1.0
+    env.step(a)
+    assert np.isclose(env._target_pos[0] - start[0], POS_STEP)
+    assert np.isclose(fingers[2] - env._finger_target[2], FINGER_STEP)
+    assert np.allclose(env._prev_action[0], 1.0)
+    # the arm follows: after holding still, the palm is at the target
+    for _ in range(5):
+        env.step(np.zeros(11))
+    assert np.linalg.norm(env.palm_pose()[0] - env._target_pos) < 0.005
+    # position targets never run more than 0.1 m ahead of the hand, and stay in the workspace
+    for _ in range(30):
+        before = env.palm_pose()[0]
+        env.step(np.r_[-1.0, 0, 1.0, np.zeros(8)])
+        assert np.all(np.abs(env._target_pos - before) <= 0.1 + 1e-9)
+    assert np.all(np.abs(env._target_pos - env._default_pos) <= 0.3 + 1e-9)
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_determinism(task: str) -> None:
+    def rollout(seed: int) -> np.ndarray:
+        env = gym_grasp.make_raw(task)
+        env.action_space.seed(seed)
+        obs, _ = env.reset(seed=seed)
+        out = [obs["agent_pos"]]
+        for _ in range(15):
+            obs, *_ = env.step(env.action_space.sample())
+            out.append(obs["agent_pos"])
+        return np.array(out)
+
+    a, b, c = rollout(7), rollout(7), rollout(8)
+    assert np.array_equal(a, b)
+    assert not np.allclose(a[0], c[0])  # the initial hand position is randomized per seed
+
+
+def test_open_drawer_success_and_near_miss() -> None:
+    env = gym_grasp.make_raw("OpenDrawer-v0")
+    env.reset(seed=0)
+    steps, reward, terminated, truncated, info = run_expert(env, "OpenDrawer-v0")
+    assert terminated and info["is_success"] and reward == 0.0
+    assert info["drawer_opening"] >= 0.20
+
+    env.reset(seed=0)
+    # stop pulling at 15 cm: hand and drawer coast on to about 18 cm, short of the 20 cm goal
+    _, reward, terminated, truncated, info = run_expert(
+        env, "OpenDrawer-v0", stop=lambda e: e.opening() > 0.15
+    )
+    assert truncated and not terminated and not info["is_success"] and reward == -1.0
+    assert 0.17 < info["drawer_opening"] < 0.20
+
+
+def test_cued_drawer_memory_task() -> None:
+    env = gym_grasp.make_raw("CuedDrawer-v0")
+    targets = set()
+    for seed in range(6):
+        obs, info = env.reset(seed=seed)
+        target = info["target_drawer"]
+        targets.add(target)
+        assert info["obs"]["cue"][target] == 1.0 and info["obs"]["cue"].sum() == 1.0
+        pose0 = info["obs"]["handPose"].copy()
+        for _ in range(5):  # actions are ignored while the cue is shown
+            _, _, _, _, info = env.step(np.ones(11))
+        assert np.allclose(info["obs"]["handPose"][:3], pose0[:3], atol=2e-3)
+        assert np.all(info["obs"]["cue"] == 0.0)
+        assert np.all(env._prev_action == 0.0)  # previousAction cannot store the cue either
+    assert targets == {0, 1}
+
+    # the expert (which knows the target) opens the cued drawer within the horizon
+    env.reset(seed=0)
+    steps, reward, terminated, _, info = run_expert(env, "CuedDrawer-v0")
+    assert terminated and info["is_success"] and not info["wrong_drawer_opened"]
+
+    # the expert aimed at the other drawer fails, and the episode ends early
+    env.reset(seed=0)
+    env.target = 1 - env.target
+    wrong = 1 - env.target
+    info = {}
+    for _ in range(env.horizon):
+        s = task_state(env)
+        s["target_drawer"] = wrong
+        a = expert_action("CuedDrawer-v0", s) if env._steps >= 5 else np.zeros(11)
+        _, reward, terminated, truncated, info = env.step(a)
+        if terminated or truncated:
+            break
+    assert terminated and not info["is_success"] and info["wrong_drawer_opened"] and reward == -1.0
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_render_rgb_array(task: str) -> None:
+    env = gym.make(f"gym_grasp/{task}", render_mode="rgb_array")
+    env.reset(seed=0)
+    img = env.render()
+    assert img.shape == (256, 256, 3) and img.dtype == np.uint8
+    assert img.std() > 10  # not blank: table, robot and furniture are visible
+    env.close()
