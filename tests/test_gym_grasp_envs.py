@@ -38,7 +38,7 @@ def test_check_env(task: str) -> None:
 @pytest.mark.parametrize("task", TASKS)
 def test_registered_and_observation_layout(task: str) -> None:
     env = gym.make(f"gym_grasp/{task}")
-    assert env.spec.max_episode_steps == gym_grasp.TASKS[task][1]
+    assert env.spec.max_episode_steps == gym_grasp.TASKS[task].horizon == env.unwrapped.horizon
     raw = env.unwrapped
     obs, info = env.reset(seed=3)
     robot, objects = split_robot_object(raw.obs_types)

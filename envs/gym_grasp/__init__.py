@@ -6,18 +6,47 @@ nor the env modules (the teleop converter imports `gym_grasp.obs_spec` on machin
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import gymnasium as gym
 
-# task name -> (entry point, horizon in control steps)
-TASKS: dict[str, tuple[str, int]] = {
-    "OpenDrawer-v0": ("gym_grasp.tasks.open_drawer:OpenDrawerEnv", 100),
-    "CuedDrawer-v0": ("gym_grasp.tasks.cued_drawer:CuedDrawerEnv", 40),
+from gym_grasp.obs_spec import ROBOT_OBS_TYPES
+
+# Shared by every task; objectPos/Rot/LinVel/AngVel describe the task's main moving body.
+GENERIC_OBJECT_TYPES = ("objectPos", "objectRot", "objectLinVel", "objectAngVel")
+
+
+class TaskSpec(NamedTuple):
+    entry_point: str
+    horizon: int  # control steps at 30 Hz; picked from thesis Table 6.4 (see README)
+    task_obs_types: tuple[str, ...]  # the task's own object-part types
+    default_obs_types: tuple[str, ...]  # what the env and the teleop converter select by default
+
+    @property
+    def available_obs_types(self) -> tuple[str, ...]:
+        return ROBOT_OBS_TYPES + GENERIC_OBJECT_TYPES + self.task_obs_types
+
+
+_HAND = ("handPose", "handDofPos")
+TASKS: dict[str, TaskSpec] = {
+    "OpenDrawer-v0": TaskSpec(
+        "gym_grasp.tasks.open_drawer:OpenDrawerEnv",
+        100,
+        ("handlePos", "drawerOpening"),
+        _HAND + ("drawerOpening",),
+    ),
+    "CuedDrawer-v0": TaskSpec(
+        "gym_grasp.tasks.cued_drawer:CuedDrawerEnv",
+        40,
+        ("drawerOpenings", "cue"),
+        _HAND + ("drawerOpenings", "cue"),
+    ),
 }
 
-for _task, (_entry, _horizon) in TASKS.items():
+for _task, _spec in TASKS.items():
     _id = f"gym_grasp/{_task}"
     if _id not in gym.registry:
-        gym.register(id=_id, entry_point=_entry, max_episode_steps=_horizon)
+        gym.register(id=_id, entry_point=_spec.entry_point, max_episode_steps=_spec.horizon)
 
 
 def make_raw(task: str, **kwargs):  # noqa: ANN201 - returns a GraspEnv, imported lazily
@@ -26,5 +55,5 @@ def make_raw(task: str, **kwargs):  # noqa: ANN201 - returns a GraspEnv, importe
 
     if task not in TASKS:
         raise ValueError(f"unknown gym-grasp task {task!r}; known: {sorted(TASKS)}")
-    module, cls = TASKS[task][0].split(":")
+    module, cls = TASKS[task].entry_point.split(":")
     return getattr(importlib.import_module(module), cls)(**kwargs)

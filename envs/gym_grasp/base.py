@@ -31,6 +31,7 @@ import gymnasium as gym  # noqa: E402
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
+from gym_grasp import GENERIC_OBJECT_TYPES  # noqa: E402
 from gym_grasp.obs_spec import OBS_SIZES, ROBOT_OBS_TYPES, split_robot_object  # noqa: E402
 
 ASSETS = Path(__file__).resolve().parent / "assets"
@@ -65,8 +66,6 @@ HAND_JOINTS = (
 )
 ACTUATED_HAND_JOINTS = ("thumb_rotation", "thumb_bend", "index_proximal", "middle_proximal", "ring_proximal")
 FINGERTIPS = ("thumb_tip", "index_tip", "middle_tip", "ring_tip", "little_tip")
-# Shared by every task and computed from the task's `object_body`.
-GENERIC_OBJECT_TYPES = ("objectPos", "objectRot", "objectLinVel", "objectAngVel")
 
 
 # ---------------------------------------------------------------- rotation helpers (w, x, y, z)
@@ -124,6 +123,8 @@ class GraspEnv(gym.Env):
     init_cube: float = 0.02  # half side of the cube the initial hand position is drawn from (m)
     hold_steps: int = 0  # leading control steps whose actions are ignored (CuedDrawer's cue phase)
     camera: str = "front"
+    task: str = ""  # gym-grasp task name, e.g. "OpenDrawer-v0" (LeRobot reads `task` and `task_description`)
+    task_description: str = ""
 
     _home_cache: dict[type, np.ndarray] = {}
 

@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from gym_grasp import TASKS
 from gym_grasp.base import GraspEnv
 
 CUE_STEPS = 5
@@ -22,9 +23,11 @@ WRONG_OPENING = 0.05  # m
 
 class CuedDrawerEnv(GraspEnv):
     xml_file = "cued_drawer.xml"
-    horizon = 40  # the machine expert needs about 20 steps after the cue
-    task_obs_types = ("drawerOpenings", "cue")
-    default_obs_types = ("handPose", "handDofPos", "drawerOpenings", "cue")
+    task = "CuedDrawer-v0"
+    task_description = "Open the drawer that was cued at the start."
+    horizon = TASKS["CuedDrawer-v0"].horizon  # the machine expert needs about 20 steps after the cue
+    task_obs_types = TASKS["CuedDrawer-v0"].task_obs_types
+    default_obs_types = TASKS["CuedDrawer-v0"].default_obs_types
     object_body = "drawer_left"
     default_hand_pos = (0.52, 0.0, 0.25)
     default_fingers = (0.0, 0.0, 0.6, 0.6, 0.6)

@@ -6,6 +6,7 @@ from typing import Any
 
 import numpy as np
 
+from gym_grasp import TASKS
 from gym_grasp.base import GraspEnv
 
 SUCCESS_OPENING = 0.20  # m, thesis 2.1.1
@@ -14,9 +15,11 @@ SUCCESS_OPENING = 0.20  # m, thesis 2.1.1
 class OpenDrawerEnv(GraspEnv):
     xml_file = "open_drawer.xml"
     # thesis Table 6.4: human demos 47 +- 17 steps, machine 11 +- 1; 100 leaves room for slow humans
-    horizon = 100
-    task_obs_types = ("handlePos", "drawerOpening")
-    default_obs_types = ("handPose", "handDofPos", "drawerOpening")
+    task = "OpenDrawer-v0"
+    task_description = "Open the drawer by 20 cm."
+    horizon = TASKS["OpenDrawer-v0"].horizon
+    task_obs_types = TASKS["OpenDrawer-v0"].task_obs_types
+    default_obs_types = TASKS["OpenDrawer-v0"].default_obs_types
     object_body = "drawer"
     default_hand_pos = (0.52, 0.0, 0.25)
     default_fingers = (0.0, 0.0, 0.6, 0.6, 0.6)  # relaxed, half-curled fingers

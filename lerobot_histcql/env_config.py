@@ -1,0 +1,89 @@
+"""LeRobot env config `grasp`: `lerobot-eval --env.type=grasp --env.task=OpenDrawer-v0`.
+
+LeRobot builds the gym id `gym_grasp/<task>` and imports the package `gym_grasp` when the id is
+not registered yet. Features are derived from `obs_types` through `gym_grasp.obs_spec`, the same
+table the teleop converter names dataset dimensions from, so a policy trained on converted demos
+sees the same `observation.state` / `observation.environment_state` composition in evaluation.
+This module imports neither MuJoCo nor the env classes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from gym_grasp import TASKS
+from gym_grasp.obs_spec import OBS_SIZES, dimension_names, split_robot_object
+from lerobot.configs import FeatureType, PolicyFeature
+from lerobot.envs.configs import EnvConfig
+from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_STATE
+
+ACTION_DIM = 11
+
+
+@EnvConfig.register_subclass("grasp")
+@dataclass
+class GraspEnvConfig(EnvConfig):
+    task: str | None = "OpenDrawer-v0"
+    fps: int = 30
+    # observation types in selection order; None selects the task's defaults
+    obs_types: list[str] | None = None
+    # control steps per episode; None uses the task's horizon
+    episode_length: int | None = None
+    render_mode: str = "rgb_array"
+    visualization_width: int = 256
+    visualization_height: int = 256
+    features: dict[str, PolicyFeature] = field(default_factory=dict)
+    features_map: dict[str, str] = field(
+        default_factory=lambda: {
+            ACTION: ACTION,
+            "agent_pos": OBS_STATE,
+            "environment_state": OBS_ENV_STATE,
+        }
+    )
+
+    def __post_init__(self) -> None:
+        if self.task not in TASKS:
+            raise ValueError(f"unknown gym-grasp task {self.task!r}; known: {sorted(TASKS)}")
+        spec = TASKS[self.task]
+        if self.obs_types is None:
+            self.obs_types = list(spec.default_obs_types)
+        unknown = [t for t in self.obs_types if t not in spec.available_obs_types]
+        if unknown:
+            raise ValueError(
+                f"task {self.task} has no observation type(s) {unknown}; available: {list(spec.available_obs_types)}"
+            )
+        if self.episode_length is None:
+            self.episode_length = spec.horizon
+        if self.episode_length < 1:
+            raise ValueError(f"episode_length must be >= 1, got {self.episode_length}")
+        robot, objects = split_robot_object(self.obs_types)
+        self.features = {ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(ACTION_DIM,))}
+        if robot:
+            self.features["agent_pos"] = PolicyFeature(
+                type=FeatureType.STATE, shape=(sum(OBS_SIZES[t] for t in robot),)
+            )
+        if objects:
+            self.features["environment_state"] = PolicyFeature(
+                type=FeatureType.ENV, shape=(sum(OBS_SIZES[t] for t in objects),)
+            )
+
+    @property
+    def feature_names(self) -> dict[str, list[str]]:
+        """Per-dimension names of each state feature, keyed by policy feature name (e.g. `observation.state`)."""
+        robot, objects = split_robot_object(self.obs_types or [])
+        names: dict[str, list[str]] = {}
+        if robot:
+            names[OBS_STATE] = [n for t in robot for n in dimension_names(t)]
+        if objects:
+            names[OBS_ENV_STATE] = [n for t in objects for n in dimension_names(t)]
+        return names
+
+    @property
+    def gym_kwargs(self) -> dict:
+        return {
+            "obs_types": list(self.obs_types or []),
+            "render_mode": self.render_mode,
+            "width": self.visualization_width,
+            "height": self.visualization_height,
+            "max_episode_steps": self.episode_length,
+        }
