@@ -1,0 +1,284 @@
+"""CQL(H) with robomimic's semantics, written once for cql, cql_ext and cql_rnn.
+
+The three policy types differ only in what the actor and the critics read (the current observation, a
+stacked window, or an RNN over (o, a_prev, r_prev) steps). They hand `CQLAgent.loss` a `CQLBatch` of
+already-encoded inputs, and the loss below reads top to bottom:
+
+  1. Bellman target, deterministic backup:  y = r + (1 - d) * gamma * min_i Q'_i(s', a'),  a' ~ pi(.|s')
+  2. TD error per critic:                   L_TD,i = E[(Q_i(s, a) - y)^2]   (masked where no target exists)
+  3. CQL(H) gap per critic, importance-sampled log-sum-exp over N uniform, N pi(.|s) and N pi(.|s') actions:
+       gap_i = E_s[ log sum_j exp(Q_i(s, a_j) - log mu(a_j|s)) ] - E_(s,a)~D[ Q_i(s, a) ]
+  4. Lagrangian CQL weight:                 L_CQL,i = w * (min_q_weight * gap_i - target_q_gap),
+                                            w = clamp(exp(log w), 0, 1e6) trained to maximise sum_i L_CQL,i
+  5. Actor (SAC):                           L_pi = E[ alpha log pi(a~|s) - min_i Q_i(s, a~) ],  a~ ~ pi(.|s)
+                                            (or - log pi(a_data|s) instead of Q during `bc_start_steps`)
+  6. Temperature:                           L_alpha = -E[ log alpha * (log pi(a~|s) + target_entropy) ]
+
+LeRobot's `lerobot-train` optimises ONE scalar with ONE optimizer step, so the parts are summed and each
+part's gradient is kept inside its own networks: the actor loss sees the critics with detached weights
+(and a detached observation embedding), the critic loss sees detached policy samples, the CQL weight and
+the temperature see detached gaps / log-probabilities. Every network therefore receives exactly the
+gradient of its own robomimic loss, evaluated at the parameters before the step (robomimic steps the actor
+first and then computes the critic loss with the updated actor; here all parts use the same parameters).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import torch
+import torch.nn.functional as F  # noqa: N812
+from torch import Tensor, nn
+
+from lerobot_histcql.networks import CriticEnsemble, TanhGaussianActor
+
+if TYPE_CHECKING:
+    from lerobot_histcql.policies.cql.configuration_cql import CQLConfig
+
+CQL_WEIGHT_MAX = 1e6
+
+
+@dataclass
+class CQLBatch:
+    """One batch of transitions, with observations already in the form the encoders read.
+
+    actor_obs / actor_next_obs: the actor encoder's input at s and s'.
+    critic_obs / critic_next_obs: the critic encoder's input at s and s'.
+    action [B, A] in [-1, 1]; reward [B]; done [B] (1: the episode terminated after this transition, so
+    nothing is bootstrapped); td_mask [B] (0: no TD target at all, e.g. the last frame of a truncated
+    episode, whose s' is not in the data).
+    """
+
+    actor_obs: Tensor
+    actor_next_obs: Tensor
+    critic_obs: Tensor
+    critic_next_obs: Tensor
+    action: Tensor
+    reward: Tensor
+    done: Tensor
+    td_mask: Tensor
+
+
+def bellman_target(reward: Tensor, done: Tensor, next_q: Tensor, discount: float) -> Tensor:
+    """y = r + (1 - d) * gamma * Q(s', a'): no bootstrapping past a terminal transition."""
+    return reward + (1.0 - done) * discount * next_q
+
+
+def masked_mean(x: Tensor, mask: Tensor) -> Tensor:
+    """Mean of x over the last dimension where mask is 1 (0 if the mask is empty)."""
+    return (x * mask).sum(-1) / mask.sum().clamp_min(1.0)
+
+
+def cql_gap(
+    q_data: Tensor,
+    q_rand: Tensor,
+    q_curr: Tensor,
+    q_next: Tensor,
+    log_prob_curr: Tensor,
+    log_prob_next: Tensor,
+    action_dim: int,
+) -> Tensor:
+    """CQL(H) gap per critic (step 3 above).
+
+    q_data [E, B]; q_rand, q_curr, q_next [E, B, N]; log_prob_curr, log_prob_next [B, N] -> gap [E].
+    Uniform actions on [-1, 1]^A have density 0.5^A; policy samples are divided by their own density.
+    """
+    log_uniform_density = action_dim * math.log(0.5)
+    q_cat = torch.cat([q_rand - log_uniform_density, q_next - log_prob_next, q_curr - log_prob_curr], dim=-1)
+    return torch.logsumexp(q_cat, dim=-1).mean(-1) - q_data.mean(-1)
+
+
+class CQLAgent(nn.Module):
+    """Actor, critic ensemble (+ soft-updated targets), temperature and CQL weight of one CQL learner.
+
+    `actor_encoder` maps the actor's input to features ([B, F]); `critic_encoder` maps the critics' input to
+    an embedding ([B, Z], or [E, B, Z] with one encoder per critic). Both expose `out_dim`.
+    """
+
+    def __init__(self, cfg: CQLConfig, actor_encoder: nn.Module, critic_encoder: nn.Module, action_dim: int):
+        super().__init__()
+        self.cfg = cfg
+        self.action_dim = action_dim
+        self.actor_encoder = actor_encoder
+        self.actor = TanhGaussianActor(
+            actor_encoder.out_dim,
+            cfg.actor_layer_dims,
+            action_dim,
+            init_std=cfg.actor_init_std,
+            init_last_fc_weight=cfg.actor_init_last_fc_weight,
+            std_limits=tuple(cfg.actor_std_limits),
+            mean_limits=tuple(cfg.actor_mean_limits),
+        )
+        self.critic_encoder = critic_encoder
+        self.critic = CriticEnsemble(
+            cfg.critic_ensemble_n, critic_encoder.out_dim, action_dim, cfg.critic_layer_dims
+        )
+        # Targets start as exact copies and only move by `soft_update_targets` (never by the optimizer).
+        self.critic_target_encoder = copy.deepcopy(critic_encoder).requires_grad_(False)
+        self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
+
+        self.automatic_entropy_tuning = cfg.automatic_entropy_tuning
+        self.target_entropy = -float(action_dim) if cfg.target_entropy is None else float(cfg.target_entropy)
+        log_alpha = torch.tensor(math.log(cfg.init_entropy_weight))
+        if self.automatic_entropy_tuning:
+            self.log_alpha = nn.Parameter(log_alpha)
+        else:
+            self.register_buffer("log_alpha", log_alpha)
+
+        # robomimic: a non-negative target_q_gap turns the CQL weight into a Lagrange multiplier.
+        self.automatic_cql_tuning = cfg.target_q_gap is not None and cfg.target_q_gap >= 0
+        self.target_q_gap = float(cfg.target_q_gap) if self.automatic_cql_tuning else 0.0
+        log_w = torch.tensor(0.0 if self.automatic_cql_tuning else math.log(cfg.cql_weight))
+        if self.automatic_cql_tuning:
+            self.log_cql_weight = nn.Parameter(log_w)
+        else:
+            self.register_buffer("log_cql_weight", log_w)
+        # Counts optimizer updates on the device (no host sync), for `bc_start_steps`.
+        self.register_buffer("num_updates", torch.zeros((), dtype=torch.long))
+
+    # ---- optimisation interface ----------------------------------------------------------------------
+
+    def param_groups(self) -> list[dict]:
+        """Parameter groups with their own learning rates (LeRobot's `get_optim_params`)."""
+        cfg = self.cfg
+        groups = [
+            {
+                "name": "actor",
+                "params": [*self.actor_encoder.parameters(), *self.actor.parameters()],
+                "lr": cfg.actor_lr,
+            },
+            {
+                "name": "critic",
+                "params": [*self.critic_encoder.parameters(), *self.critic.parameters()],
+                "lr": cfg.critic_lr,
+            },
+        ]
+        if self.automatic_entropy_tuning:
+            groups.append(
+                {
+                    "name": "entropy",
+                    "params": [self.log_alpha],
+                    "lr": cfg.entropy_lr if cfg.entropy_lr is not None else cfg.actor_lr,
+                }
+            )
+        if self.automatic_cql_tuning:
+            groups.append(
+                {
+                    "name": "cql_weight",
+                    "params": [self.log_cql_weight],
+                    "lr": cfg.cql_weight_lr if cfg.cql_weight_lr is not None else cfg.critic_lr,
+                }
+            )
+        return [g for g in groups if g["params"]]
+
+    @torch.no_grad()
+    def soft_update_targets(self) -> None:
+        """theta' <- (1 - tau) theta' + tau theta for the critic targets (robomimic's `target_tau`)."""
+        src = [*self.critic_encoder.parameters(), *self.critic.parameters()]
+        tgt = [*self.critic_target_encoder.parameters(), *self.critic_target.parameters()]
+        if src:
+            torch._foreach_lerp_(tgt, src, self.cfg.target_tau)
+        self.num_updates += 1
+
+    # ---- the loss ------------------------------------------------------------------------------------
+
+    def loss(self, b: CQLBatch) -> tuple[Tensor, dict[str, Tensor]]:
+        """The one scalar LeRobot optimises: the sum of the four parts of `loss_terms`."""
+        terms, info = self.loss_terms(b)
+        return terms["actor"] + terms["critic"] + terms["cql_weight"] + terms["entropy"], info
+
+    def loss_terms(self, b: CQLBatch) -> tuple[dict[str, Tensor], dict[str, Tensor]]:
+        """The four losses, each of whose gradients reaches only its own parameters, and logging info."""
+        cfg = self.cfg
+        n = cfg.num_random_actions
+        alpha = self.log_alpha.exp()
+        cql_weight = self.log_cql_weight.exp().clamp(0.0, CQL_WEIGHT_MAX)
+        sample = TanhGaussianActor.sample
+
+        # The actor at s: one reparameterised sample for the actor loss (gradients reach the actor).
+        mean, std = self.actor(self.actor_encoder(b.actor_obs))
+        pi_action, pi_log_prob = sample(mean, std)
+
+        with torch.no_grad():
+            next_mean, next_std = self.actor(self.actor_encoder(b.actor_next_obs))
+            # (1) Bellman target with the target critics; robomimic takes the max over several backup
+            # samples per critic (`num_action_samples` > 1), then the min over critics.
+            backup_actions, backup_log_prob = sample(next_mean, next_std, cfg.num_action_samples)
+            q_next_target = self.critic_target(self.critic_target_encoder(b.critic_next_obs), backup_actions)
+            q_next_target = q_next_target.max(-1).values.min(0).values
+            if not cfg.deterministic_backup and cfg.num_action_samples == 1:
+                q_next_target = q_next_target - alpha * backup_log_prob[:, 0]
+            y = bellman_target(b.reward, b.done, q_next_target, cfg.discount)
+            # CQL samples: uniform, pi(.|s) and pi(.|s'); their log-densities are constants for the critics.
+            bsz, a_dim = b.action.shape
+            rand_actions = b.action.new_empty(bsz, n, a_dim).uniform_(-1.0, 1.0)
+            curr_actions, curr_log_prob = sample(mean.detach(), std.detach(), n)
+            next_actions, next_log_prob = sample(next_mean, next_std, n)
+
+        # Critics: the data action and the 3N CQL actions for every state, in one batched evaluation.
+        z = self.critic_encoder(b.critic_obs)
+        candidates = torch.cat([b.action.unsqueeze(1), rand_actions, curr_actions, next_actions], dim=1)
+        q_all = self.critic(z, candidates)  # [E, B, 1 + 3N]
+        q_data = q_all[..., 0]
+        q_rand, q_curr, q_next = q_all[..., 1:].split(n, dim=-1)
+
+        # (2) TD error, summed over critics (each critic gets the gradient of its own TD loss).
+        td_err = (
+            F.smooth_l1_loss(q_data, y.expand_as(q_data), reduction="none")
+            if cfg.use_huber
+            else (q_data - y).pow(2)
+        )
+        td_loss = masked_mean(td_err, b.td_mask)  # [E]
+
+        # (3) CQL(H) gap per critic and (4) its Lagrangian weight.
+        gap = cql_gap(q_data, q_rand, q_curr, q_next, curr_log_prob, next_log_prob, self.action_dim)
+        cql_term = cfg.min_q_weight * gap - self.target_q_gap  # [E]
+        critic_loss = td_loss.sum() + (cql_weight.detach() * cql_term).sum()
+        cql_weight_loss = (
+            -(cql_weight * cql_term.detach()).mean()
+            if self.automatic_cql_tuning
+            else torch.zeros((), device=q_all.device)
+        )
+
+        # (5) Actor: the critics with detached weights and a detached embedding, so only the actor moves.
+        q_pi = self.critic(z.detach(), pi_action, detach_params=True).min(0).values  # [B]
+        if cfg.bc_start_steps > 0:
+            use_bc = (self.num_updates < cfg.bc_start_steps).to(q_pi.dtype)
+            q_pi = use_bc * TanhGaussianActor.log_prob(mean, std, b.action) + (1.0 - use_bc) * q_pi
+        actor_loss = (alpha.detach() * pi_log_prob - q_pi).mean()
+
+        # (6) Temperature towards the target entropy.
+        alpha_loss = (
+            -(self.log_alpha * (pi_log_prob.detach() + self.target_entropy)).mean()
+            if self.automatic_entropy_tuning
+            else torch.zeros((), device=q_all.device)
+        )
+
+        terms = {
+            "actor": actor_loss,
+            "critic": critic_loss,
+            "cql_weight": cql_weight_loss,
+            "entropy": alpha_loss,
+        }
+        info = {
+            "td_loss": td_loss.mean().detach(),
+            "cql_gap": gap.mean().detach(),
+            "q_data": q_data.mean().detach(),
+            "q_policy": q_pi.mean().detach(),
+            "q_target": y.mean(),
+            "actor_loss": actor_loss.detach(),
+            "alpha": alpha.detach(),
+            "cql_weight": cql_weight.detach(),
+            "entropy": -pi_log_prob.mean().detach(),
+        }
+        return terms, info
+
+    # ---- acting --------------------------------------------------------------------------------------
+
+    @torch.no_grad()
+    def act(self, actor_obs: Tensor) -> Tensor:
+        """Deterministic action in [-1, 1]: tanh of the actor's mean."""
+        return self.actor.mode(self.actor_encoder(actor_obs))

@@ -1,0 +1,321 @@
+"""Shared network building blocks for every policy in this package.
+
+Written once and composed by the five policy types (bc, bc_rnn, cql, cql_ext, cql_rnn):
+
+- `mlp`: a plain ReLU multi-layer perceptron.
+- `EnsembleMLP` / `CriticEnsemble`: E critics evaluated as ONE batched computation (`torch.baddbmm` over
+  stacked weights), so two critics cost one kernel per layer instead of two.
+- `TanhGaussianActor`: the SAC actor of robomimic's CQL (tanh-squashed diagonal Gaussian).
+- `ActionHead`: the behaviour-cloning heads (deterministic, Gaussian, GMM).
+- History encoders: `StackEncoder` (the CQL-EXT window, flattened), `RNNEncoder` (LSTM or GRU), and
+  `IdentityEncoder` (plain CQL / BC: the current observation only).
+
+Conventions: observations are flat vectors (the policy concatenates its `observation.*` features), actions
+live in [-1, 1] (the pre-processor maps them with MIN_MAX), batch dimension first.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import torch
+import torch.nn.functional as F  # noqa: N812
+from torch import Tensor, nn
+
+
+def mlp(in_dim: int, hidden_dims: Sequence[int], out_dim: int | None = None) -> nn.Sequential:
+    """ReLU MLP `in_dim -> hidden_dims... -> out_dim` (no activation after the last layer).
+
+    With `out_dim=None` the MLP ends with the last hidden layer's activation (a feature trunk).
+    """
+    layers: list[nn.Module] = []
+    d = in_dim
+    for h in hidden_dims:
+        layers += [nn.Linear(d, h), nn.ReLU()]
+        d = h
+    if out_dim is not None:
+        layers.append(nn.Linear(d, out_dim))
+    return nn.Sequential(*layers)
+
+
+def mlp_out_dim(in_dim: int, hidden_dims: Sequence[int]) -> int:
+    """Width of the features an `mlp(in_dim, hidden_dims)` trunk produces."""
+    return hidden_dims[-1] if len(hidden_dims) else in_dim
+
+
+# --------------------------------------------------------------------------------------------------------
+# Critic ensemble
+# --------------------------------------------------------------------------------------------------------
+
+
+class EnsembleLinear(nn.Module):
+    """E independent linear layers applied as one batched matmul: x [E, N, in] -> [E, N, out]."""
+
+    def __init__(self, ensemble_size: int, in_dim: int, out_dim: int) -> None:
+        super().__init__()
+        self.weight = nn.Parameter(torch.empty(ensemble_size, in_dim, out_dim))
+        self.bias = nn.Parameter(torch.empty(ensemble_size, 1, out_dim))
+        # Same initialisation as nn.Linear, member by member: U(-1/sqrt(in), 1/sqrt(in)).
+        bound = 1.0 / math.sqrt(in_dim)
+        nn.init.uniform_(self.weight, -bound, bound)
+        nn.init.uniform_(self.bias, -bound, bound)
+
+    def forward(self, x: Tensor, detach_params: bool = False) -> Tensor:
+        w, b = (self.weight.detach(), self.bias.detach()) if detach_params else (self.weight, self.bias)
+        return torch.baddbmm(b, x, w)
+
+
+class EnsembleMLP(nn.Module):
+    """E ReLU MLPs with identical shapes, evaluated together (one `baddbmm` per layer)."""
+
+    def __init__(self, ensemble_size: int, in_dim: int, hidden_dims: Sequence[int], out_dim: int) -> None:
+        super().__init__()
+        dims = [in_dim, *hidden_dims, out_dim]
+        self.ensemble_size = ensemble_size
+        self.layers = nn.ModuleList(
+            EnsembleLinear(ensemble_size, a, b) for a, b in zip(dims[:-1], dims[1:], strict=True)
+        )
+
+    def forward(self, x: Tensor, detach_params: bool = False) -> Tensor:
+        """x: [E, N, in] (or [N, in], shared by all members) -> [E, N, out].
+
+        `detach_params=True` evaluates with the weights cut from the graph: gradients still flow to `x`
+        (e.g. to the actor's action) but never into the ensemble's own parameters.
+        """
+        if x.dim() == 2:
+            x = x.unsqueeze(0).expand(self.ensemble_size, -1, -1)
+        for i, layer in enumerate(self.layers):
+            x = layer(x, detach_params)
+            if i < len(self.layers) - 1:
+                x = F.relu(x)
+        return x
+
+
+class CriticEnsemble(nn.Module):
+    """E action-value heads Q_i(z, a) over an observation embedding z, evaluated as one computation.
+
+    z is [B, Z] (shared by the critics: plain observations, a stacked window, or one shared RNN's output) or
+    [E, B, Z] (one embedding per critic, e.g. one RNN per critic). Actions are [B, A] (one per state) or
+    [B, K, A] (K candidate actions per state: data, uniform, policy samples...), giving Q [E, B] or [E, B, K].
+    """
+
+    def __init__(self, ensemble_size: int, obs_dim: int, action_dim: int, hidden_dims: Sequence[int]) -> None:
+        super().__init__()
+        self.ensemble_size = ensemble_size
+        self.net = EnsembleMLP(ensemble_size, obs_dim + action_dim, hidden_dims, 1)
+
+    def forward(self, z: Tensor, actions: Tensor, detach_params: bool = False) -> Tensor:
+        e = self.ensemble_size
+        single = actions.dim() == 2
+        if single:
+            actions = actions.unsqueeze(1)
+        b, k, _ = actions.shape
+        if z.dim() == 2:
+            z = z.unsqueeze(0).expand(e, -1, -1)
+        # Pair every state embedding with each of its K candidate actions: [E, B*K, Z + A].
+        z = z.unsqueeze(2).expand(-1, -1, k, -1)
+        a = actions.unsqueeze(0).expand(e, -1, -1, -1)
+        x = torch.cat([z, a], dim=-1).reshape(e, b * k, -1)
+        q = self.net(x, detach_params).reshape(e, b, k)
+        return q[..., 0] if single else q
+
+
+# --------------------------------------------------------------------------------------------------------
+# Actors and behaviour-cloning heads
+# --------------------------------------------------------------------------------------------------------
+
+
+def tanh_log_det_jacobian(u: Tensor) -> Tensor:
+    """sum_j log(1 - tanh(u_j)^2), computed stably as 2 (log 2 - u - softplus(-2u)) (SAC, appendix C)."""
+    return (2.0 * (math.log(2.0) - u - F.softplus(-2.0 * u))).sum(-1)
+
+
+class TanhGaussianActor(nn.Module):
+    """pi(a|s) = tanh(N(mu(s), sigma(s))): robomimic's GaussianActorNetwork with `use_tanh=True`.
+
+    sigma = init_std * exp(raw), clamped to `std_limits`, so a fresh actor (last layer initialised in
+    +-init_last_fc_weight) starts near sigma = init_std; mu is clamped to `mean_limits` as in robomimic.
+    """
+
+    def __init__(
+        self,
+        in_dim: int,
+        hidden_dims: Sequence[int],
+        action_dim: int,
+        init_std: float = 0.3,
+        init_last_fc_weight: float | None = 1e-3,
+        std_limits: tuple[float, float] = (0.007, 7.5),
+        mean_limits: tuple[float, float] = (-9.0, 9.0),
+    ) -> None:
+        super().__init__()
+        self.action_dim = action_dim
+        self.net = mlp(in_dim, hidden_dims, 2 * action_dim)
+        if init_last_fc_weight is not None:
+            last = self.net[-1]
+            nn.init.uniform_(last.weight, -init_last_fc_weight, init_last_fc_weight)
+            nn.init.uniform_(last.bias, -init_last_fc_weight, init_last_fc_weight)
+        self.log_init_std = math.log(init_std)
+        self.std_limits = std_limits
+        self.mean_limits = mean_limits
+
+    def forward(self, obs: Tensor) -> tuple[Tensor, Tensor]:
+        """Mean and std of the pre-tanh Gaussian, each [..., A]."""
+        mean, raw = self.net(obs).chunk(2, dim=-1)
+        mean = mean.clamp(*self.mean_limits)
+        std = torch.exp(raw + self.log_init_std).clamp(*self.std_limits)
+        return mean, std
+
+    @staticmethod
+    def sample(mean: Tensor, std: Tensor, num_samples: int | None = None) -> tuple[Tensor, Tensor]:
+        """Reparameterised sample a = tanh(mu + sigma eps) and its log-probability.
+
+        mean/std [B, A] -> actions [B, A], log_prob [B]; with `num_samples=N`: [B, N, A] and [B, N].
+        """
+        if num_samples is not None:
+            mean, std = mean.unsqueeze(-2), std.unsqueeze(-2)
+            eps = torch.randn(
+                *mean.shape[:-2], num_samples, mean.shape[-1], device=mean.device, dtype=mean.dtype
+            )
+        else:
+            eps = torch.randn_like(mean)
+        u = mean + std * eps
+        # log N(u; mu, sigma) summed over action dims, minus the tanh change of variables.
+        log_prob = (-0.5 * eps.pow(2) - std.log() - 0.5 * math.log(2 * math.pi)).sum(-1)
+        return torch.tanh(u), log_prob - tanh_log_det_jacobian(u)
+
+    @staticmethod
+    def log_prob(mean: Tensor, std: Tensor, actions: Tensor, eps: float = 1e-6) -> Tensor:
+        """log pi(a|s) of given actions in (-1, 1) (used by `bc_start_steps`): [B, A] -> [B]."""
+        u = torch.atanh(actions.clamp(-1.0 + eps, 1.0 - eps))
+        normal = torch.distributions.Normal(mean, std)
+        return normal.log_prob(u).sum(-1) - tanh_log_det_jacobian(u)
+
+    def mode(self, obs: Tensor) -> Tensor:
+        """Deterministic action for evaluation: tanh of the mean (robomimic's `low_noise_eval`)."""
+        mean, _ = self(obs)
+        return torch.tanh(mean)
+
+
+class ActionHead(nn.Module):
+    """Behaviour-cloning output head over a feature vector (robomimic's BC heads).
+
+    - "deterministic": a = W h, trained with the mean squared error (robomimic's L2 loss).
+    - "gaussian": one diagonal Gaussian, trained by negative log-likelihood (a GMM with one mode).
+    - "gmm": a mixture of `num_modes` diagonal Gaussians (robomimic's GMM: tanh on the means, softplus
+      scales plus `min_std`), trained by negative log-likelihood.
+    Evaluation is deterministic: the output, or the mean of the most probable mixture component.
+    """
+
+    KINDS = ("deterministic", "gaussian", "gmm")
+
+    def __init__(
+        self, in_dim: int, action_dim: int, kind: str = "gmm", num_modes: int = 5, min_std: float = 1e-4
+    ):
+        super().__init__()
+        if kind not in self.KINDS:
+            raise ValueError(f"Unknown action head {kind!r}; expected one of {self.KINDS}.")
+        self.kind = kind
+        self.action_dim = action_dim
+        self.num_modes = 1 if kind == "gaussian" else num_modes
+        self.min_std = min_std
+        if kind == "deterministic":
+            self.out = nn.Linear(in_dim, action_dim)
+        else:
+            m = self.num_modes
+            self.out = nn.Linear(in_dim, m * (2 * action_dim + 1))
+
+    def _mixture(self, h: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+        m, a = self.num_modes, self.action_dim
+        out = self.out(h)
+        means, scales, logits = out.split([m * a, m * a, m], dim=-1)
+        means = torch.tanh(means.unflatten(-1, (m, a)))
+        scales = F.softplus(scales.unflatten(-1, (m, a))) + self.min_std
+        return means, scales, logits
+
+    def loss(self, h: Tensor, actions: Tensor) -> Tensor:
+        """Per-sample loss [...]: MSE (deterministic) or -log p(a|h) (gaussian / gmm)."""
+        if self.kind == "deterministic":
+            return (self.out(h) - actions).pow(2).mean(-1)
+        means, scales, logits = self._mixture(h)
+        # log sum_m pi_m N(a; mu_m, sigma_m), components diagonal.
+        comp = torch.distributions.Normal(means, scales).log_prob(actions.unsqueeze(-2)).sum(-1)
+        return -torch.logsumexp(torch.log_softmax(logits, dim=-1) + comp, dim=-1)
+
+    def act(self, h: Tensor) -> Tensor:
+        if self.kind == "deterministic":
+            return self.out(h).clamp(-1.0, 1.0)
+        means, _, logits = self._mixture(h)
+        best = logits.argmax(-1)
+        return torch.gather(means, -2, best[..., None, None].expand(*best.shape, 1, self.action_dim)).squeeze(
+            -2
+        )
+
+
+# --------------------------------------------------------------------------------------------------------
+# History encoders: [B, T, D] windows -> [B, Z] embeddings
+# --------------------------------------------------------------------------------------------------------
+
+
+class IdentityEncoder(nn.Module):
+    """The current observation only (plain CQL / BC): x [B, D] -> [B, D]."""
+
+    def __init__(self, in_dim: int) -> None:
+        super().__init__()
+        self.out_dim = in_dim
+
+    def forward(self, x: Tensor) -> Tensor:
+        return x
+
+
+class StackEncoder(nn.Module):
+    """CQL-EXT: the last t observations concatenated, oldest first: [B, t, D] -> [B, t * D]."""
+
+    def __init__(self, in_dim: int, sequence_length: int) -> None:
+        super().__init__()
+        self.out_dim = in_dim * sequence_length
+
+    def forward(self, x: Tensor) -> Tensor:
+        return x.flatten(-2)
+
+
+class RNNEncoder(nn.Module):
+    """A multi-layer LSTM or GRU over a window [B, T, D], returning the last output [B, H].
+
+    `forward_sequence` also exposes every step's output and the recurrent state, for policies that carry
+    the hidden state across calls at rollout (bc_rnn).
+    """
+
+    def __init__(self, in_dim: int, hidden_dim: int, num_layers: int, rnn_type: str = "lstm") -> None:
+        super().__init__()
+        cls = {"lstm": nn.LSTM, "gru": nn.GRU}.get(rnn_type)
+        if cls is None:
+            raise ValueError(f"Unknown rnn_type {rnn_type!r}; expected 'lstm' or 'gru'.")
+        self.rnn = cls(in_dim, hidden_dim, num_layers=num_layers, batch_first=True)
+        self.out_dim = hidden_dim
+
+    def forward_sequence(self, x: Tensor, state=None) -> tuple[Tensor, object]:
+        return self.rnn(x, state)
+
+    def forward(self, x: Tensor) -> Tensor:
+        out, _ = self.rnn(x)
+        return out[:, -1]
+
+
+class EnsembleRNNEncoder(nn.Module):
+    """One RNN per critic (CQL-RNN with `shared_critic_rnn=False`): [B, T, D] -> [E, B, H].
+
+    The E small RNNs run one after the other; the critic heads on top are still one batched computation.
+    """
+
+    def __init__(
+        self, ensemble_size: int, in_dim: int, hidden_dim: int, num_layers: int, rnn_type: str
+    ) -> None:
+        super().__init__()
+        self.members = nn.ModuleList(
+            RNNEncoder(in_dim, hidden_dim, num_layers, rnn_type) for _ in range(ensemble_size)
+        )
+        self.out_dim = hidden_dim
+
+    def forward(self, x: Tensor) -> Tensor:
+        return torch.stack([m(x) for m in self.members])

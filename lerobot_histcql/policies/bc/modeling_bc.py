@@ -1,0 +1,63 @@
+"""The `bc` policy: behaviour cloning, a = head(MLP(o))."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import torch
+from lerobot.policies.pretrained import PreTrainedPolicy
+from lerobot.utils.constants import ACTION
+from torch import Tensor
+
+from lerobot_histcql.networks import ActionHead, mlp, mlp_out_dim
+from lerobot_histcql.policies.bc.configuration_bc import BCConfig
+from lerobot_histcql.policies.common import check_observation_shapes, concat_observations, metrics
+
+
+class BCPolicy(PreTrainedPolicy):
+    config_class = BCConfig
+    name = "bc"
+
+    def __init__(self, config: BCConfig, dataset_stats: Any = None, dataset_meta: Any = None, **kwargs: Any):
+        super().__init__(config)
+        config.validate_features()
+        self.config: BCConfig = config
+        self.obs_keys = config.observation_keys
+        d = config.observation_dim
+        self.trunk = mlp(d, config.actor_layer_dims)
+        self.head = ActionHead(
+            mlp_out_dim(d, config.actor_layer_dims),
+            config.action_dim,
+            config.head,
+            config.gmm_num_modes,
+            config.gmm_min_std,
+        )
+        self.metrics_as_floats = True
+
+    def forward(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict[str, Any]]:
+        # BC objective: L = E_(o,a)~D[ ||head(o) - a||^2 ] (deterministic) or E[ -log pi(a|o) ] (gaussian, gmm).
+        obs = concat_observations(batch, self.obs_keys)
+        loss = self.head.loss(self.trunk(obs), batch[ACTION]).mean()
+        return loss, metrics({"bc_loss": loss.detach()}, self.metrics_as_floats)
+
+    def get_optim_params(self) -> list[dict]:
+        return [
+            {
+                "params": list(self.parameters()),
+                "lr": self.config.lr,
+                "weight_decay": self.config.weight_decay,
+            }
+        ]
+
+    def reset(self) -> None:
+        """BC keeps no state between steps."""
+
+    @torch.no_grad()
+    def select_action(self, batch: dict[str, Tensor], **kwargs: Any) -> Tensor:
+        """Deterministic action in [-1, 1] (the mean of the most probable mode for gaussian / gmm)."""
+        check_observation_shapes(self.config, batch)
+        return self.head.act(self.trunk(concat_observations(batch, self.obs_keys)))
+
+    @torch.no_grad()
+    def predict_action_chunk(self, batch: dict[str, Tensor], **kwargs: Any) -> Tensor:
+        return self.select_action(batch).unsqueeze(1)

@@ -1,0 +1,106 @@
+"""The `cql` policy: CQL(H) on the current observation, as a LeRobot `PreTrainedPolicy`.
+
+`CQLPolicy` is also the base of `cql_ext` and `cql_rnn`: those override only how a batch is turned into
+encoder inputs (`_transitions`), which encoders are built (`_make_encoders`) and what the actor reads at
+rollout (`_rollout_actor_input`). The loss itself is `lerobot_histcql.cql.CQLAgent.loss`.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import torch
+from lerobot.policies.pretrained import PreTrainedPolicy
+from lerobot.utils.constants import ACTION, DONE, REWARD, TRUNCATED
+from torch import Tensor, nn
+
+from lerobot_histcql.cql import CQLAgent, CQLBatch
+from lerobot_histcql.networks import IdentityEncoder
+from lerobot_histcql.policies.common import (
+    batch_scalar,
+    check_observation_shapes,
+    concat_observations,
+    metrics,
+)
+from lerobot_histcql.policies.cql.configuration_cql import CQLConfig
+
+
+class CQLPolicy(PreTrainedPolicy):
+    config_class = CQLConfig
+    name = "cql"
+
+    def __init__(self, config: CQLConfig, dataset_stats: Any = None, dataset_meta: Any = None, **kwargs: Any):
+        super().__init__(config)
+        config.validate_features()
+        self.config: CQLConfig = config
+        self.obs_keys = config.observation_keys
+        actor_encoder, critic_encoder = self._make_encoders()
+        self.agent = CQLAgent(config, actor_encoder, critic_encoder, config.action_dim)
+        # lerobot-train logs Python floats; the fast trainer sets this to False and syncs only when logging.
+        self.metrics_as_floats = True
+        self.reset()
+
+    # ---- what differs between cql, cql_ext and cql_rnn -------------------------------------------------
+
+    def _make_encoders(self) -> tuple[nn.Module, nn.Module]:
+        d = self.config.observation_dim
+        return IdentityEncoder(d), IdentityEncoder(d)
+
+    def _transitions(self, batch: dict[str, Tensor]) -> CQLBatch:
+        obs = concat_observations(batch, self.obs_keys)  # [B, 2, D]: s, s'
+        s, s_next = obs[:, 0], obs[:, 1]
+        return self._with_td_terms(batch, s, s_next, s, s_next, batch[ACTION])
+
+    def _rollout_actor_input(self, obs: Tensor) -> Tensor:
+        return obs
+
+    # ---- shared plumbing -----------------------------------------------------------------------------
+
+    def _with_td_terms(
+        self,
+        batch: dict[str, Tensor],
+        actor_obs: Tensor,
+        actor_next: Tensor,
+        critic_obs: Tensor,
+        critic_next: Tensor,
+        action: Tensor,
+        reward: Tensor | None = None,
+    ) -> CQLBatch:
+        """Attach r, done and the TD mask of the transition (s_t, a_t) -> s_{t+1}.
+
+        The frame after the last one of an episode is padded by LeRobot (`<obs>_is_pad` at offset +1):
+        after `next.done` that is fine (nothing is bootstrapped), otherwise there is no TD target.
+        """
+        b = action.shape[0]
+        reward = batch_scalar(batch, REWARD, b, action) if reward is None else reward
+        done = batch_scalar(batch, DONE, b, action)
+        truncated = batch_scalar(batch, TRUNCATED, b, action)
+        pad_key = f"{self.obs_keys[0]}_is_pad"
+        next_missing = batch[pad_key][:, -1].to(action.dtype) if pad_key in batch else torch.zeros_like(done)
+        td_mask = (1.0 - truncated) * (1.0 - next_missing * (1.0 - done))
+        return CQLBatch(actor_obs, actor_next, critic_obs, critic_next, action, reward, done, td_mask)
+
+    def forward(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict[str, Any]]:
+        loss, info = self.agent.loss(self._transitions(batch))
+        return loss, metrics(info, self.metrics_as_floats)
+
+    def update(self) -> None:
+        """Called by lerobot-train after each optimizer step: soft-update the target critics."""
+        self.agent.soft_update_targets()
+
+    def get_optim_params(self) -> list[dict]:
+        return self.agent.param_groups()
+
+    def reset(self) -> None:
+        """Plain CQL keeps no history; subclasses clear their rollout buffers here."""
+
+    @torch.no_grad()
+    def select_action(self, batch: dict[str, Tensor], **kwargs: Any) -> Tensor:
+        """Deterministic action (tanh of the actor's mean) in [-1, 1]; the post-processor rescales it."""
+        check_observation_shapes(self.config, batch)
+        obs = concat_observations(batch, self.obs_keys)
+        return self.agent.act(self._rollout_actor_input(obs))
+
+    @torch.no_grad()
+    def predict_action_chunk(self, batch: dict[str, Tensor], **kwargs: Any) -> Tensor:
+        return self.select_action(batch).unsqueeze(1)

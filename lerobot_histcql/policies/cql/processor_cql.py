@@ -1,0 +1,9 @@
+"""Pre/post-processors of the `cql` policy type (the package's shared normalisation pipelines)."""
+
+from lerobot_histcql.policies.common import make_histcql_pre_post_processors
+from lerobot_histcql.policies.cql.configuration_cql import CQLConfig
+
+
+def make_cql_pre_post_processors(config: CQLConfig, dataset_stats=None):
+    """Observations by mean/std, actions to [-1, 1] (MIN_MAX) for the tanh actor and back."""
+    return make_histcql_pre_post_processors(config, dataset_stats)

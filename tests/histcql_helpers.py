@@ -1,0 +1,77 @@
+"""Small shared helpers for the policy / CQL / trainer tests: tiny configs and synthetic batches."""
+
+from __future__ import annotations
+
+import torch
+from lerobot.configs import FeatureType, PolicyFeature
+
+STATE_DIM, ENV_DIM, ACTION_DIM = 5, 3, 4
+
+FEATURES = {
+    "observation.state": PolicyFeature(FeatureType.STATE, (STATE_DIM,)),
+    "observation.environment_state": PolicyFeature(FeatureType.ENV, (ENV_DIM,)),
+}
+OUTPUTS = {"action": PolicyFeature(FeatureType.ACTION, (ACTION_DIM,))}
+
+
+def tiny_kwargs(policy_type: str) -> dict:
+    """Small networks so that every test runs in well under a second on two cores."""
+    if policy_type in ("cql", "cql_ext", "cql_rnn"):
+        kw = {"actor_layer_dims": (16, 16), "critic_layer_dims": (16, 16), "num_random_actions": 3}
+        if policy_type == "cql_rnn":
+            kw |= {"critic_rnn_hidden_dim": 8, "actor_rnn_hidden_dim": 8}
+        return kw
+    if policy_type == "bc":
+        return {"actor_layer_dims": (16, 16)}
+    if policy_type == "bc_rnn":
+        return {"rnn_hidden_dim": 8, "sequence_length": 4}
+    raise KeyError(policy_type)
+
+
+def make_config(policy_type: str, **overrides):
+    from lerobot.configs import PreTrainedConfig
+
+    import lerobot_histcql.policies  # noqa: F401  (registers the configs)
+
+    cls = PreTrainedConfig.get_choice_class(policy_type)
+    kwargs = {"device": "cpu", "input_features": dict(FEATURES), "output_features": dict(OUTPUTS)}
+    kwargs |= tiny_kwargs(policy_type) | overrides
+    return cls(**kwargs)
+
+
+def make_policy(policy_type: str, **overrides):
+    from lerobot.policies.factory import get_policy_class
+
+    cfg = make_config(policy_type, **overrides)
+    return get_policy_class(policy_type)(cfg)
+
+
+def window_batch(cfg, batch_size: int = 8, seed: int = 0) -> dict[str, torch.Tensor]:
+    """A random batch shaped like LeRobot's windows for `cfg`'s delta indices (no padding)."""
+    g = torch.Generator().manual_seed(seed)
+    obs_t = len(cfg.observation_delta_indices) if cfg.observation_delta_indices is not None else None
+    act_t = len(cfg.action_delta_indices) if cfg.action_delta_indices is not None else None
+    rew_t = len(cfg.reward_delta_indices) if cfg.reward_delta_indices is not None else None
+
+    def shaped(t, d):
+        return (batch_size, t, d) if t is not None else (batch_size, d)
+
+    batch = {
+        "observation.state": torch.randn(*shaped(obs_t, STATE_DIM), generator=g),
+        "observation.environment_state": torch.randn(*shaped(obs_t, ENV_DIM), generator=g),
+        "action": torch.rand(*shaped(act_t, ACTION_DIM), generator=g) * 2 - 1,
+        "next.reward": -(
+            torch.rand(*((batch_size, rew_t) if rew_t else (batch_size,)), generator=g) < 0.5
+        ).float(),
+        "next.done": torch.zeros(batch_size, dtype=torch.bool),
+        "next.truncated": torch.zeros(batch_size, dtype=torch.bool),
+    }
+    for key, t in (
+        ("observation.state", obs_t),
+        ("observation.environment_state", obs_t),
+        ("action", act_t),
+        ("next.reward", rew_t),
+    ):
+        if t is not None:
+            batch[f"{key}_is_pad"] = torch.zeros(batch_size, t, dtype=torch.bool)
+    return batch
