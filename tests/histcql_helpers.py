@@ -75,3 +75,48 @@ def window_batch(cfg, batch_size: int = 8, seed: int = 0) -> dict[str, torch.Ten
         if t is not None:
             batch[f"{key}_is_pad"] = torch.zeros(batch_size, t, dtype=torch.bool)
     return batch
+
+
+STATE_NAMES = [f"hand.{i}" for i in range(STATE_DIM)]
+ENV_NAMES = ["handlePos.x", "handlePos.y", "drawerOpening.0"]
+
+
+def make_synthetic_dataset(root, lengths=(9, 6, 7), seed: int = 0, repo_id: str = "test/synthetic"):
+    """A tiny LeRobotDataset v3: named state/env/action features, sparse rewards, done and truncated.
+
+    Observations follow a smooth random walk; every episode but the last ends with done and reward 0,
+    the last one is truncated (`next.truncated` on its last frame).
+    """
+    import numpy as np
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    features = {
+        "observation.state": {"dtype": "float32", "shape": (STATE_DIM,), "names": STATE_NAMES},
+        "observation.environment_state": {"dtype": "float32", "shape": (ENV_DIM,), "names": ENV_NAMES},
+        "action": {"dtype": "float32", "shape": (ACTION_DIM,), "names": [f"a{i}" for i in range(ACTION_DIM)]},
+        "next.reward": {"dtype": "float32", "shape": (1,), "names": None},
+        "next.done": {"dtype": "bool", "shape": (1,), "names": None},
+        "next.truncated": {"dtype": "bool", "shape": (1,), "names": None},
+    }
+    ds = LeRobotDataset.create(repo_id, fps=10, features=features, root=root, use_videos=False)
+    rng = np.random.default_rng(seed)
+    for e, length in enumerate(lengths):
+        state = np.cumsum(rng.normal(scale=0.3, size=(length, STATE_DIM)), axis=0).astype(np.float32)
+        env = np.cumsum(rng.normal(scale=0.3, size=(length, ENV_DIM)), axis=0).astype(np.float32)
+        last_ep = e == len(lengths) - 1
+        for t in range(length):
+            end = t == length - 1
+            ds.add_frame(
+                {
+                    "observation.state": state[t],
+                    "observation.environment_state": env[t],
+                    "action": rng.uniform(-0.8, 0.8, size=ACTION_DIM).astype(np.float32),
+                    "next.reward": np.array([0.0 if end and not last_ep else -1.0], dtype=np.float32),
+                    "next.done": np.array([end and not last_ep]),
+                    "next.truncated": np.array([end and last_ep]),
+                    "task": "synthetic",
+                }
+            )
+        ds.save_episode()
+    ds.finalize()
+    return LeRobotDataset(repo_id, root=root)
