@@ -3,8 +3,9 @@
 LeRobot's own writer (`add_frame` + `save_episode`) builds a `datasets.Dataset`, rewrites
 `info.json` and re-aggregates `stats.json` once per episode, which caps it at a few hundred
 frames/s here. We write the same files once: the frame table straight from numpy through pyarrow,
-the episode table in one go, and `stats.json` from LeRobot's own `compute_episode_stats` and
-`aggregate_stats`, so the numbers are the ones LeRobot itself would have written. Everything is
+the episode table in one go, and `stats.json` from per-episode statistics computed as LeRobot's
+`compute_episode_stats` does (`stats.py`) and LeRobot's own `aggregate_stats`, so the numbers are
+the ones LeRobot itself would have written. Everything is
 built in a temporary folder next to the destination and moved into place only when complete.
 """
 
@@ -21,15 +22,15 @@ import numpy as np
 import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
-from lerobot.datasets.compute_stats import aggregate_stats, compute_episode_stats
+from lerobot.datasets.compute_stats import aggregate_stats
 from lerobot.datasets.dataset_metadata import LeRobotDatasetMetadata
 from lerobot.datasets.feature_utils import get_hf_features_from_features
 from lerobot.datasets.io_utils import write_info, write_stats, write_tasks
 from lerobot.datasets.utils import DEFAULT_EPISODES_PATH, update_chunk_file_indices
 from lerobot.utils.constants import HF_LEROBOT_HOME
-from lerobot.utils.utils import flatten_dict
 from lerobot_histcql.converters.errors import ConversionError
-from lerobot_histcql.converters.source import Episode, SourceData
+from lerobot_histcql.converters.source import SourceData
+from lerobot_histcql.converters.stats import episodes_stats
 from tqdm import tqdm
 
 SOURCE_INFO_PATH = "meta/source.json"
@@ -59,18 +60,20 @@ def dataset_features(source: SourceData) -> dict[str, dict]:
     return features
 
 
-def _episode_columns(
-    episode: Episode, features: dict, episode_index: int, first_index: int, fps: int
-) -> dict:
-    """The frame columns of one episode, with the dtypes and shapes LeRobot's `save_episode` uses for stats."""
-    length = len(episode)
-    columns = {key: getattr(episode, attr) for key, attr in _EPISODE_COLUMNS.items() if key in features}
-    frame_index = np.arange(length, dtype=np.int64)
+def _frame_columns(source: SourceData, features: dict, fps: int) -> dict[str, np.ndarray]:
+    """Every frame column, episodes back to back, in the dtypes LeRobot's `save_episode` computes stats on."""
+    lengths = [len(e) for e in source.episodes]
+    columns = {
+        key: np.concatenate([getattr(e, attr) for e in source.episodes])
+        for key, attr in _EPISODE_COLUMNS.items()
+        if key in features
+    }
+    frame_index = np.concatenate([np.arange(n, dtype=np.int64) for n in lengths])
     columns["timestamp"] = frame_index / fps  # float64 as in add_frame; stored as float32
     columns["frame_index"] = frame_index
-    columns["episode_index"] = np.full(length, episode_index, dtype=np.int64)
-    columns["index"] = np.arange(first_index, first_index + length, dtype=np.int64)
-    columns["task_index"] = np.zeros(length, dtype=np.int64)
+    columns["episode_index"] = np.repeat(np.arange(len(lengths), dtype=np.int64), lengths)
+    columns["index"] = np.arange(sum(lengths), dtype=np.int64)
+    columns["task_index"] = np.zeros(sum(lengths), dtype=np.int64)
     return columns
 
 
@@ -114,20 +117,17 @@ def _write_bulk(
 
     lengths = [len(e) for e in source.episodes]
     starts = np.concatenate([[0], np.cumsum(lengths)]).astype(int)
-    file_groups = _plan_files(lengths, _frame_bytes(features), meta.data_files_size_in_mb)
+    columns = _frame_columns(source, features, fps)
+    stats_per_episode = episodes_stats(columns, lengths)
     episode_rows: list[dict[str, Any]] = []
-    episode_stats: list[dict] = []
     chunk_index, file_index = 0, 0
-    progress = tqdm(total=len(lengths), desc="write episodes", unit="ep", leave=False)
-    for group_number, group in enumerate(file_groups):
+    file_groups = _plan_files(lengths, _frame_bytes(features), meta.data_files_size_in_mb)
+    for group_number, group in enumerate(
+        tqdm(file_groups, desc="write data files", unit="file", leave=False)
+    ):
         if group_number > 0:
             chunk_index, file_index = update_chunk_file_indices(chunk_index, file_index, meta.chunks_size)
-        columns_per_episode = []
         for i in group:
-            columns = _episode_columns(source.episodes[i], features, i, int(starts[i]), fps)
-            stats = compute_episode_stats(columns, features)
-            columns_per_episode.append(columns)
-            episode_stats.append(stats)
             episode_rows.append(
                 {
                     "episode_index": i,
@@ -137,20 +137,20 @@ def _write_bulk(
                     "data/file_index": file_index,
                     "dataset_from_index": int(starts[i]),
                     "dataset_to_index": int(starts[i + 1]),
-                    **{k: v.tolist() for k, v in flatten_dict({"stats": stats}).items()},
+                    **{
+                        f"stats/{key}/{name}": value.tolist()
+                        for key, feature_stats in stats_per_episode[i].items()
+                        for name, value in feature_stats.items()
+                    },
                     "meta/episodes/chunk_index": 0,
                     "meta/episodes/file_index": 0,
                 }
             )
-            progress.update()
-        arrays = [
-            _arrow_column(np.concatenate([c[name] for c in columns_per_episode]), features[name])
-            for name in schema.names
-        ]
+        rows = slice(starts[group[0]], starts[group[-1] + 1])
+        arrays = [_arrow_column(columns[name][rows], features[name]) for name in schema.names]
         path = root / meta.data_path.format(chunk_index=chunk_index, file_index=file_index)
         path.parent.mkdir(parents=True, exist_ok=True)
         pq.write_table(pa.Table.from_arrays(arrays, schema=schema), path, compression="snappy")
-    progress.close()
 
     episodes_path = root / DEFAULT_EPISODES_PATH.format(chunk_index=0, file_index=0)
     episodes_path.parent.mkdir(parents=True, exist_ok=True)
@@ -162,7 +162,7 @@ def _write_bulk(
     meta.info.total_tasks = 1
     meta.info.splits = {"train": f"0:{len(lengths)}"}
     write_info(meta.info, root)
-    write_stats(aggregate_stats(episode_stats), root)
+    write_stats(aggregate_stats(stats_per_episode), root)
 
 
 def write_frame_by_frame(source: SourceData, repo_id: str, root: Path, fps: int, task: str) -> None:

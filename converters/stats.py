@@ -1,0 +1,137 @@
+"""LeRobot's per-episode statistics, computed for every episode and dimension of a feature at once.
+
+`lerobot.datasets.compute_stats.compute_episode_stats` estimates quantiles from a 5000-bin
+histogram per episode and dimension (`RunningQuantileStats`), walking it with one `cumsum` per
+quantile; in a bulk conversion that is most of the time. We reproduce the algorithm exactly but
+never build the histograms: a quantile only needs the bin of the m-th smallest sample and the
+counts around it, which one sort of (column, bin) keys gives for all columns. Bin edges are
+evaluated with `np.linspace`'s own arithmetic, so every number (and dtype) is LeRobot's;
+`tests/test_stats.py` checks them against LeRobot's function.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from lerobot.datasets.compute_stats import DEFAULT_QUANTILES, get_feature_stats
+
+NUM_BINS = 5000  # RunningQuantileStats' default
+QUANTILE_KEYS = [f"q{int(q * 100):02d}" for q in DEFAULT_QUANTILES]
+
+
+def _edge(k: np.ndarray, start: np.ndarray, stop: np.ndarray) -> np.ndarray:
+    """Element k of `np.linspace(start, stop, NUM_BINS + 1)`, computed as linspace computes it."""
+    dtype = start.dtype
+    delta = stop - start
+    step = delta / NUM_BINS
+    kf = k.astype(dtype)
+    # linspace switches to (k / div) * delta when the step underflows to zero
+    value = np.where(step == 0, (kf / NUM_BINS) * delta + start, kf * step + start).astype(dtype)
+    return np.where(k == NUM_BINS, stop, value)
+
+
+def _bins(x: np.ndarray, start: np.ndarray, stop: np.ndarray) -> np.ndarray:
+    """Histogram bin of each sample by numpy's rule ([e_k, e_k+1), last bin closed); -1 if outside.
+
+    Finds j = max{k : e_k <= x} from an arithmetic guess and corrects it against the exact edges.
+    """
+    step = (stop.astype(np.float64) - start) / NUM_BINS
+    with np.errstate(divide="ignore", invalid="ignore"):
+        guess = np.where(step > 0, np.floor((x - start.astype(np.float64)) / step), NUM_BINS)
+    j = np.clip(np.nan_to_num(guess, nan=NUM_BINS), -1, NUM_BINS).astype(np.int64)
+    while True:
+        down = (j >= 0) & (_edge(np.maximum(j, 0), start, stop) > x)
+        up = (j < NUM_BINS) & (_edge(np.minimum(j + 1, NUM_BINS), start, stop) <= x)
+        if not (down.any() or up.any()):
+            break
+        j = j - down + up
+    j = np.where((j == NUM_BINS) & (x == stop), NUM_BINS - 1, j)  # x == last edge
+    return np.where(j < NUM_BINS, j, -1)
+
+
+def _quantiles(
+    column: np.ndarray, bins: np.ndarray, counts: np.ndarray, start: np.ndarray, stop: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Quantile values (Q, C) and whether each was interpolated, for C columns of binned samples.
+
+    Sample i lies in column `column[i]` and bin `bins[i]` (-1: outside the histogram);
+    `counts[c]` is column c's sample count.
+    """
+    num_columns = len(counts)
+    stride = NUM_BINS + 1
+    valid = bins >= 0
+    keys = np.sort(column[valid] * stride + bins[valid])
+    column_start = np.searchsorted(keys, np.arange(num_columns) * stride)
+    targets = np.array(DEFAULT_QUANTILES)[:, None] * counts[None, :]  # q * count, float64
+    m = np.ceil(targets).astype(np.int64)
+    # searchsorted(cumsum, target) = the bin of the m-th smallest sample (1-based); bin 0 if m == 0
+    nth = np.clip(column_start[None, :] + m - 1, 0, len(keys) - 1)
+    idx = np.where(m > 0, keys[nth] - np.arange(num_columns)[None, :] * stride, 0)
+    base = np.arange(num_columns)[None, :] * stride + idx
+    before = np.searchsorted(keys, base, side="left") - column_start[None, :]
+    in_bin = np.searchsorted(keys, base, side="right") - column_start[None, :] - before
+    low = _edge(idx, start[None, :], stop[None, :])
+    high = _edge(np.minimum(idx + 1, NUM_BINS), start[None, :], stop[None, :])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        fraction = (targets - before) / in_bin
+    interpolated = (idx > 0) & (idx < NUM_BINS) & (in_bin > 0)
+    value = np.where(interpolated, low.astype(np.float64) + fraction * (high - low).astype(np.float64), low)
+    return value, interpolated
+
+
+def episodes_feature_stats(values: np.ndarray, lengths: list[int]) -> list[dict[str, np.ndarray]]:
+    """`get_feature_stats(episode, axis=0, keepdims=values.ndim == 1)` for each consecutive episode.
+
+    `values` holds the episodes' frames back to back: (F,) or (F, D), with `sum(lengths) == F`.
+    """
+    if values.ndim not in (1, 2) or sum(lengths) != len(values):
+        raise ValueError(
+            f"expected (F,) or (F, D) values for {sum(lengths)} frames, got shape {values.shape}"
+        )
+    batch = values.reshape(len(values), -1)
+    batch = batch.astype(np.result_type(batch.dtype, np.float32), copy=False)
+    num_dims = batch.shape[1]
+    bounds = np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64)
+    # Reductions per episode: their floating-point result depends on numpy's summation order.
+    segments = [batch[a:b] for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
+    mean = np.stack([np.mean(s, axis=0) for s in segments])
+    mean_of_squares = np.stack([np.mean(s**2, axis=0) for s in segments])
+    low = np.stack([np.min(s, axis=0) for s in segments])
+    high = np.stack([np.max(s, axis=0) for s in segments])
+    start, stop = low - 1e-10, high + 1e-10  # RunningQuantileStats' edge padding, in the data's dtype
+
+    # Columns are (episode, dimension) pairs; each sample is binned against its own episode's edges.
+    episode_of_frame = np.repeat(np.arange(len(lengths)), lengths)
+    column_start = start[episode_of_frame]  # (F, D)
+    column_stop = stop[episode_of_frame]
+    frame_bins = _bins(batch, column_start, column_stop)
+    columns = episode_of_frame[:, None] * num_dims + np.arange(num_dims)[None, :]
+    counts = np.repeat(np.asarray(lengths, dtype=np.float64), num_dims)
+    q_values, q_interpolated = _quantiles(
+        columns.ravel(), frame_bins.ravel(), counts, start.reshape(-1), stop.reshape(-1)
+    )
+
+    results = []
+    std = np.sqrt(np.maximum(0, mean_of_squares - mean**2))
+    for e, length in enumerate(lengths):
+        if length < 2:  # LeRobot's small-sample path
+            episode = values[bounds[e] : bounds[e + 1]]
+            results.append(get_feature_stats(episode, axis=0, keepdims=values.ndim == 1))
+            continue
+        cols = slice(e * num_dims, (e + 1) * num_dims)
+        stats = {"min": low[e], "max": high[e], "mean": mean[e], "std": std[e], "count": np.array([length])}
+        for i, key in enumerate(QUANTILE_KEYS):
+            # LeRobot collects python scalars: float64 once any was interpolated, else the edges' dtype.
+            dtype = np.float64 if q_interpolated[i, cols].any() else batch.dtype
+            stats[key] = q_values[i, cols].astype(dtype)
+        if values.ndim == 1:
+            stats = {k: v if k == "count" else v.reshape(1) for k, v in stats.items()}
+        results.append(stats)
+    return results
+
+
+def episodes_stats(
+    columns: dict[str, np.ndarray], lengths: list[int]
+) -> list[dict[str, dict[str, np.ndarray]]]:
+    """`compute_episode_stats` of every episode, for numeric (non-image) columns of back-to-back episodes."""
+    per_key = {key: episodes_feature_stats(values, lengths) for key, values in columns.items()}
+    return [{key: per_key[key][e] for key in columns} for e in range(len(lengths))]
