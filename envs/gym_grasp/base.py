@@ -410,6 +410,11 @@ class GraspEnv(gym.Env):
             self._renderer.close()
             self._renderer = None
 
+    @property
+    def applied_action(self) -> np.ndarray:
+        """The action the last step executed: clipped to [-1, 1], zeros while the hand is held."""
+        return self._prev_action.copy()
+
     def expert_state(self) -> dict[str, Any]:
         """Task variables a scripted expert may read (see `gym_grasp.experts`)."""
         return {}

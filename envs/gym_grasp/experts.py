@@ -29,18 +29,27 @@ def task_state(env: GraspEnv) -> State:
     return s
 
 
-def _move(a: np.ndarray, pos: np.ndarray, target: np.ndarray, gain: float = 0.8) -> None:
+# Proportional gains (fraction of the error removed per control step) for position, rotation and
+# fingers. A delayed actor (the human proxy) must use lower gains or its loop oscillates.
+DEFAULT_GAINS = (0.8, 1.0, 1.0)
+
+
+def _gains(s: State) -> tuple[float, float, float]:
+    return s.get("gains", DEFAULT_GAINS)
+
+
+def _move(a: np.ndarray, s: State, target: np.ndarray) -> None:
     """Position part of a: proportional step toward target, saturating at unit action."""
-    a[:3] = np.clip(gain * (target - pos) / POS_STEP, -1.0, 1.0)
+    a[:3] = np.clip(_gains(s)[0] * (target - s["palm_pos"]) / POS_STEP, -1.0, 1.0)
 
 
-def _orient(a: np.ndarray, quat: np.ndarray, target_quat: np.ndarray, gain: float = 1.0) -> None:
-    err = quat_to_rotvec(quat_mul(target_quat, quat_conj(quat)))
-    a[3:6] = np.clip(gain * err / ROT_STEP, -1.0, 1.0)
+def _orient(a: np.ndarray, s: State, target_quat: np.ndarray) -> None:
+    err = quat_to_rotvec(quat_mul(target_quat, quat_conj(s["palm_quat"])))
+    a[3:6] = np.clip(_gains(s)[1] * err / ROT_STEP, -1.0, 1.0)
 
 
-def _fingers_to(a: np.ndarray, fingers: np.ndarray, goal: np.ndarray) -> None:
-    a[6:] = np.clip((goal - fingers) / FINGER_STEP, -1.0, 1.0)
+def _fingers_to(a: np.ndarray, s: State, goal: np.ndarray) -> None:
+    a[6:] = np.clip(_gains(s)[2] * (goal - s["fingers"]) / FINGER_STEP, -1.0, 1.0)
 
 
 HOOK_CURL = 1.2  # rad: fingers bent enough to pass between bar and drawer front from above
@@ -48,27 +57,39 @@ APPROACH_HEIGHT = 0.09  # m above the grasp pose, clear of the bar with curled f
 
 
 def _drawer_hook(s: State, handle: np.ndarray, opening: float, goal_opening: float) -> np.ndarray:
-    """Curl the fingers, lower them behind a bar handle from above, close them and pull back."""
+    """Curl the fingers, lower them behind a bar handle from above, close them and pull back.
+
+    Markovian, with hysteresis taken from the state itself: once the hand is below the approach
+    height it keeps descending under looser tolerances, so noise does not bounce it up and down.
+    """
     a = np.zeros(11)
     pos, fingers = s["palm_pos"], s["fingers"]
     # palm over the bar so that the finger roots sit between the bar and the drawer front
-    grasp = handle + np.array([-0.004, 0.0, 0.032])
+    grasp = handle + np.array([0.006, 0.0, 0.032])
+    dx, dy, dz = np.abs(pos - grasp)
     curl = float(np.min(fingers[2:]))
-    at_grasp = np.linalg.norm(pos - grasp) < 0.015
-    if opening > 0.02 or (at_grasp and curl > 1.4):
+    hook = np.array([0.0, 0.0, HOOK_CURL, HOOK_CURL, HOOK_CURL])
+    at_grasp = dx < 0.015 and dy < 0.03 and dz < 0.015
+    lowered = pos[2] < grasp[2] + APPROACH_HEIGHT - 0.02
+    holding = dx < 0.04 and dy < 0.05 and dz < 0.03 and curl > 1.3
+    if (opening > 0.02 and holding) or (at_grasp and curl > 1.4):
         # pull straight back at the bar's height, fingers kept closed
-        _move(a, pos, np.array([pos[0] - 0.1, grasp[1], grasp[2]]))
+        _move(a, s, np.array([pos[0] - 0.1, grasp[1], grasp[2]]))
         a[6:] = [0.0, 0.0, 1.0, 1.0, 1.0]
     elif at_grasp:
-        _move(a, pos, grasp)
+        _move(a, s, grasp)
         a[6:] = [0.0, 0.0, 1.0, 1.0, 1.0]
-    elif np.linalg.norm((pos - grasp)[:2]) < 0.012 and curl > HOOK_CURL - 0.1:
-        _move(a, pos, grasp)
-        _fingers_to(a, fingers, np.array([0.0, 0.0, HOOK_CURL, HOOK_CURL, HOOK_CURL]))
+    elif (dx < 0.012 and dy < 0.02 and curl > HOOK_CURL - 0.15) or (lowered and dx < 0.015 and dy < 0.04):
+        _move(a, s, grasp)
+        _fingers_to(a, s, hook)
+    elif lowered and dx < 0.04:
+        # slipped off while low: back up before moving sideways, so the fingers clear the bar
+        _move(a, s, np.array([pos[0], pos[1], grasp[2] + APPROACH_HEIGHT]))
+        _fingers_to(a, s, hook - np.array([0.0, 0.0, 0.4, 0.4, 0.4]))  # open a little to let go
     else:
-        _move(a, pos, grasp + np.array([0.0, 0.0, APPROACH_HEIGHT]))
-        _fingers_to(a, fingers, np.array([0.0, 0.0, HOOK_CURL, HOOK_CURL, HOOK_CURL]))
-    _orient(a, s["palm_quat"], s["default_quat"])
+        _move(a, s, grasp + np.array([0.0, 0.0, APPROACH_HEIGHT]))
+        _fingers_to(a, s, hook)
+    _orient(a, s, s["default_quat"])
     return a
 
 

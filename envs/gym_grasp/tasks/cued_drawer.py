@@ -29,8 +29,8 @@ class CuedDrawerEnv(GraspEnv):
     task_obs_types = TASKS["CuedDrawer-v0"].task_obs_types
     default_obs_types = TASKS["CuedDrawer-v0"].default_obs_types
     object_body = "drawer_left"
-    default_hand_pos = (0.52, 0.0, 0.25)
-    default_fingers = (0.0, 0.0, 0.6, 0.6, 0.6)
+    default_hand_pos = (0.56, 0.0, 0.27)  # close to both handles: an episode fits in 40 steps
+    default_fingers = (0.0, 0.0, 1.2, 1.2, 1.2)  # already bent to hook a handle
     hold_steps = CUE_STEPS
 
     def __init__(self, **kwargs: Any) -> None:

@@ -1,0 +1,151 @@
+"""Demonstrators: a Markovian machine expert and a human proxy, both around `gym_grasp.experts`.
+
+- `MachineDemonstrator`: the expert's action for the current state plus small independent
+  Gaussian noise; stands in for the thesis' PPO-generated data (Markovian, short, consistent).
+- `HumanDemonstrator`: the same expert seen through human-like traits, each a parameter:
+  reaction latency (acts on the state of `latency_steps` ago), temporally correlated noise (an
+  Ornstein-Uhlenbeck process), pauses and hesitations, a per-demo speed profile (overall speed
+  drawn per demo, ramping up at the start) and overshoot with correction (the hand is aimed past
+  where it is, then the error is corrected over a few steps). Its actions depend on more than
+  the current state, as in the thesis' VR teleoperation data.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+
+from gym_grasp.base import FINGER_STEP, POS_STEP, GraspEnv
+from gym_grasp.experts import State, expert_action, task_state
+
+
+@dataclass
+class MachineDemonstrator:
+    """Markovian scripted expert with i.i.d. Gaussian action noise (std `noise_std`)."""
+
+    task: str
+    noise_std: float = 0.05
+    rng: np.random.Generator = field(default_factory=np.random.default_rng, repr=False)
+
+    kind = "machine"
+
+    def reset(self, rng: np.random.Generator) -> None:
+        self.rng = rng
+
+    def act(self, env: GraspEnv) -> np.ndarray:
+        a = expert_action(self.task, task_state(env))
+        a = a + self.rng.normal(0.0, self.noise_std, size=a.shape)
+        return np.clip(a, -1.0, 1.0)
+
+    def settings(self) -> dict[str, Any]:
+        return {"kind": self.kind, "noise_std": self.noise_std}
+
+
+@dataclass
+class HumanDemonstrator:
+    """Human proxy: the expert acting through latency, correlated noise, pauses, speed, overshoot."""
+
+    task: str
+    latency_steps: int = 2  # acts on the state observed this many control steps ago
+    # position/rotation/finger gains; below the machine's, a delayed actor would oscillate otherwise
+    gains: tuple[float, float, float] = (0.6, 0.6, 0.6)
+    noise_std: float = 0.12  # stationary std of the correlated (Ornstein-Uhlenbeck) action noise
+    noise_correlation: float = 0.85  # per-step autocorrelation of that noise
+    pause_prob: float = 0.04  # chance per step to start a pause (hesitation, zero action)
+    pause_steps: tuple[int, int] = (2, 6)  # pause length range, inclusive
+    speed_range: tuple[float, float] = (0.45, 0.8)  # per-demo cap on the arm action magnitude
+    ramp_steps: int = 6  # the speed ramps up linearly over the first steps of a demo
+    overshoot_prob: float = 0.05  # chance per moving step to overshoot
+    overshoot_dist: float = 0.03  # m past the current motion direction
+    correction_decay: float = 0.6  # per-step decay of the overshoot error while correcting
+    rng: np.random.Generator = field(default_factory=np.random.default_rng, repr=False)
+
+    kind = "human"
+
+    def __post_init__(self) -> None:
+        if self.latency_steps < 0:
+            raise ValueError(f"latency_steps must be >= 0, got {self.latency_steps}")
+        if not 0.0 <= self.noise_correlation < 1.0:
+            raise ValueError(f"noise_correlation must be in [0, 1), got {self.noise_correlation}")
+        lo, hi = self.speed_range
+        if not 0.0 < lo <= hi <= 1.0:
+            raise ValueError(f"speed_range must satisfy 0 < low <= high <= 1, got {self.speed_range}")
+        self.reset(self.rng)
+
+    def reset(self, rng: np.random.Generator) -> None:
+        self.rng = rng
+        self._history: deque[State] = deque(maxlen=self.latency_steps + 1)
+        self._own: deque[np.ndarray] = deque(maxlen=self.latency_steps)  # actions since that state
+        self._noise = np.zeros(11)
+        self._pause_left = 0
+        self._speed = float(rng.uniform(*self.speed_range))
+        self._bias = np.zeros(3)
+        self._t = 0
+
+    def act(self, env: GraspEnv) -> np.ndarray:
+        if self._own:
+            self._own[-1] = env.applied_action  # what the env executed (clipped; zero while held)
+        self._history.append(task_state(env))
+        seen = dict(self._history[0])  # the oldest kept state: latency_steps ago
+        # like a person, it knows what it has commanded since (an efference copy) and adds that
+        # to the stale view, which keeps its loop stable despite the latency
+        if self._own:
+            moved = np.sum(self._own, axis=0)
+            seen["palm_pos"] = seen["palm_pos"] + POS_STEP * moved[:3]
+            seen["fingers"] = seen["fingers"] + FINGER_STEP * moved[6:]
+        self._t += 1
+        a = self._decide(seen)
+        self._own.append(a)
+        return a
+
+    def _decide(self, seen: State) -> np.ndarray:
+        if self._pause_left > 0:
+            self._pause_left -= 1
+            return np.zeros(11)
+        if self._t > self.latency_steps and self.rng.random() < self.pause_prob:
+            self._pause_left = int(self.rng.integers(self.pause_steps[0], self.pause_steps[1] + 1)) - 1
+            return np.zeros(11)
+        # overshoot: the expert believes the hand is behind where it is, drives past, then corrects
+        seen["palm_pos"] = seen["palm_pos"] - self._bias
+        seen["gains"] = self.gains
+        a = expert_action(self.task, seen)
+        moving = np.linalg.norm(a[:3]) > 0.5
+        if moving and not self._bias.any() and self.rng.random() < self.overshoot_prob:
+            self._bias = self.overshoot_dist * a[:3] / np.linalg.norm(a[:3])
+        else:
+            self._bias = self._bias * self.correction_decay
+            if np.linalg.norm(self._bias) < 1e-3:
+                self._bias = np.zeros(3)
+        speed = self._speed * min(1.0, self._t / max(self.ramp_steps, 1))
+        a[:6] = np.clip(a[:6], -speed, speed)  # the demo's speed caps how fast the hand moves
+        rho = self.noise_correlation
+        self._noise = rho * self._noise + self.noise_std * np.sqrt(1 - rho**2) * self.rng.normal(size=11)
+        return np.clip(a + self._noise, -1.0, 1.0)
+
+    def settings(self) -> dict[str, Any]:
+        out = {k: v for k, v in asdict(self).items() if k not in ("task", "rng")}
+        out["kind"] = self.kind
+        return out
+
+
+DEMONSTRATORS = {"machine": MachineDemonstrator, "human": HumanDemonstrator}
+
+# Per-task trait defaults that differ from the dataclass defaults. CuedDrawer is a timed 40-step
+# diagnostic: there the proxy is a practiced operator (shorter latency, faster, fewer pauses).
+TASK_DEFAULTS: dict[str, dict[str, dict[str, Any]]] = {
+    "human": {
+        "CuedDrawer-v0": {"latency_steps": 1, "speed_range": (0.7, 1.0), "pause_prob": 0.02},
+    },
+}
+
+
+def make_demonstrator(kind: str, task: str, **params: Any) -> MachineDemonstrator | HumanDemonstrator:
+    """A demonstrator with the task's defaults, overridden by `params`."""
+    if kind not in DEMONSTRATORS:
+        raise ValueError(f"demonstrator must be one of {sorted(DEMONSTRATORS)}, got {kind!r}")
+    merged = dict(TASK_DEFAULTS.get(kind, {}).get(task, {}))
+    merged.update(params)
+    return DEMONSTRATORS[kind](task=task, **merged)

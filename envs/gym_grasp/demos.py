@@ -1,0 +1,217 @@
+"""`lerobot-histcql-demos`: record demonstrations in the gym-grasp demo HDF5 layout.
+
+Layout (robomimic-like, what `lerobot-histcql-convert teleop` reads):
+    data                  attrs: total (samples), env_args (JSON: env_name, env_type, env_kwargs,
+                          task, seed, demonstrator settings, default_obs_types, horizon, fps)
+    data/demo_i           attrs: num_samples, seed
+        actions (N, 11), sparse_rewards (N,), dense_rewards (N,), dones (N,)
+        obs/<type> (N, size), next_obs/<type> (N, size)   for EVERY observation type of the task
+Rewards are those of the transition (r(s')): sparse 0 when the next state is a success, else -1.
+Only successful episodes are written. The file is written under a temporary name and moved into
+place when complete, so a crash never leaves a half-written file at the destination.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+from tqdm import tqdm
+
+import gym_grasp
+from gym_grasp.base import CONTROL_DT
+from gym_grasp.demonstrators import DEMONSTRATORS, make_demonstrator
+
+
+@dataclass
+class Episode:
+    seed: int
+    obs: dict[str, list[np.ndarray]]
+    next_obs: dict[str, list[np.ndarray]]
+    actions: list[np.ndarray]
+    sparse: list[float]
+    dense: list[float]
+    dones: list[bool]
+    success: bool
+
+    def __len__(self) -> int:
+        return len(self.actions)
+
+
+def rollout(env: Any, demonstrator: Any, seed: int) -> Episode:
+    """One episode with the demonstrator; records every observation type the env offers."""
+    _, info = env.reset(seed=seed)
+    demonstrator.reset(np.random.default_rng([seed, 7]))
+    types = list(env.obs_types)
+    ep = Episode(seed, {t: [] for t in types}, {t: [] for t in types}, [], [], [], [], False)
+    prev = info["obs"]
+    while True:
+        action = np.clip(demonstrator.act(env), -1.0, 1.0)
+        _, reward, terminated, truncated, info = env.step(action)
+        for t in types:
+            ep.obs[t].append(prev[t])
+            ep.next_obs[t].append(info["obs"][t])
+        ep.actions.append(action)
+        ep.sparse.append(reward)
+        ep.dense.append(info["dense_reward"])
+        ep.dones.append(bool(terminated or truncated))
+        prev = info["obs"]
+        if terminated or truncated:
+            ep.success = bool(info["is_success"])
+            return ep
+
+
+def env_args(task: str, seed: int, demonstrator: Any) -> dict[str, Any]:
+    spec = gym_grasp.TASKS[task]
+    return {
+        "env_name": task,
+        "env_type": "gym_grasp",
+        "env_kwargs": {"obs_types": list(spec.available_obs_types)},
+        "task": task,
+        "seed": seed,
+        "demonstrator": demonstrator.settings(),
+        "default_obs_types": list(spec.default_obs_types),
+        "horizon": spec.horizon,
+        "fps": round(1.0 / CONTROL_DT),
+    }
+
+
+def write_demos(path: Path, episodes: list[Episode], args: dict[str, Any]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        with h5py.File(tmp, "w") as f:
+            data = f.create_group("data")
+            for i, ep in enumerate(episodes):
+                g = data.create_group(f"demo_{i}")
+                g.attrs["num_samples"] = len(ep)
+                g.attrs["seed"] = ep.seed
+                g.create_dataset("actions", data=np.asarray(ep.actions, dtype=np.float64))
+                g.create_dataset("sparse_rewards", data=np.asarray(ep.sparse, dtype=np.float64))
+                g.create_dataset("dense_rewards", data=np.asarray(ep.dense, dtype=np.float64))
+                g.create_dataset("dones", data=np.asarray(ep.dones, dtype=np.int64))
+                for t in ep.obs:
+                    g.create_dataset(f"obs/{t}", data=np.asarray(ep.obs[t], dtype=np.float64))
+                    g.create_dataset(f"next_obs/{t}", data=np.asarray(ep.next_obs[t], dtype=np.float64))
+            data.attrs["total"] = int(sum(len(ep) for ep in episodes))
+            data.attrs["env_args"] = json.dumps(args)
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+def record_demos(
+    task: str,
+    demonstrator: str,
+    num_demos: int,
+    seed: int,
+    out: Path | str,
+    max_attempts: int | None = None,
+    progress: bool = True,
+    **demonstrator_params: Any,
+) -> dict[str, Any]:
+    """Roll episodes until `num_demos` succeed (or `max_attempts` run out) and write them to `out`."""
+    if task not in gym_grasp.TASKS:
+        raise ValueError(f"unknown gym-grasp task {task!r}; known: {sorted(gym_grasp.TASKS)}")
+    if num_demos < 1:
+        raise ValueError(f"num_demos must be >= 1, got {num_demos}")
+    max_attempts = max_attempts if max_attempts is not None else 2 * num_demos + 20
+    demo = make_demonstrator(demonstrator, task, **demonstrator_params)
+    env = gym_grasp.make_raw(task, obs_types=list(gym_grasp.TASKS[task].available_obs_types))
+    kept: list[Episode] = []
+    attempts, lengths_all = 0, []
+    bar = tqdm(total=num_demos, desc=f"{task} {demonstrator}", unit="demo", disable=not progress)
+    while len(kept) < num_demos and attempts < max_attempts:
+        ep = rollout(env, demo, seed * 1_000_003 + attempts)
+        attempts += 1
+        lengths_all.append(len(ep))
+        if ep.success:
+            kept.append(ep)
+            bar.update(1)
+        bar.set_postfix(success=f"{len(kept) / attempts:.0%}")
+    bar.close()
+    env.close()
+    if not kept:
+        raise RuntimeError(
+            f"{demonstrator} demonstrator had no successful episode in {attempts} attempts on {task}"
+        )
+    write_demos(Path(out), kept, env_args(task, seed, demo))
+    lengths = np.array([len(ep) for ep in kept])
+    return {
+        "task": task,
+        "demonstrator": demonstrator,
+        "written": len(kept),
+        "attempts": attempts,
+        "success_rate": len(kept) / attempts,
+        "mean_length": float(lengths.mean()),
+        "std_length": float(lengths.std()),
+        "min_length": int(lengths.min()),
+        "max_length": int(lengths.max()),
+        "out": str(out),
+        "complete": len(kept) == num_demos,
+    }
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="lerobot-histcql-demos",
+        description="Record gym-grasp demonstrations with a scripted demonstrator.",
+    )
+    p.add_argument("--task", required=True, choices=sorted(gym_grasp.TASKS))
+    p.add_argument("--demonstrator", required=True, choices=sorted(DEMONSTRATORS))
+    p.add_argument("--num-demos", type=int, default=200, help="successful demos to write (default 200)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", type=Path, required=True, help="output HDF5 file")
+    p.add_argument("--max-attempts", type=int, default=None, help="give up after this many episodes")
+    p.add_argument("--noise-std", type=float, default=None, help="action noise std (both demonstrators)")
+    p.add_argument("--latency-steps", type=int, default=None, help="human proxy: reaction latency")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    params: dict[str, Any] = {}
+    if args.noise_std is not None:
+        params["noise_std"] = args.noise_std
+    if args.latency_steps is not None:
+        if args.demonstrator != "human":
+            print("error: --latency-steps applies to the human demonstrator only", file=sys.stderr)
+            return 2
+        params["latency_steps"] = args.latency_steps
+    try:
+        stats = record_demos(
+            args.task,
+            args.demonstrator,
+            args.num_demos,
+            args.seed,
+            args.out,
+            max_attempts=args.max_attempts,
+            progress=not args.no_progress,
+            **params,
+        )
+    except (ValueError, RuntimeError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    print(
+        f"{stats['task']} {stats['demonstrator']}: wrote {stats['written']} demos to {stats['out']}; "
+        f"attempts {stats['attempts']}, success rate {stats['success_rate']:.1%}, "
+        f"length {stats['mean_length']:.1f} +- {stats['std_length']:.1f} "
+        f"(min {stats['min_length']}, max {stats['max_length']})"
+    )
+    if not stats["complete"]:
+        print(f"warning: only {stats['written']} of {args.num_demos} demos succeeded", file=sys.stderr)
+        return 3
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
