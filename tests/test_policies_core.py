@@ -213,3 +213,20 @@ def test_env_composition_mismatch_names_the_first_differing_dimension(dataset_ro
         FeatureMismatchError, match="environment_state' has 2 dimensions .* trained on 3.*drawerOpening.0"
     ):
         policy.select_action(frame)
+
+
+def test_one_dimensional_features_keep_their_axis():
+    from lerobot_histcql.policies.common import RestoreFeatureDimsStep
+
+    step = RestoreFeatureDimsStep({"observation.environment_state": 1, "observation.state": 5})
+    out = step.observation(
+        {"observation.environment_state": torch.zeros(8), "observation.state": torch.zeros(8, 5)}
+    )
+    assert out["observation.environment_state"].shape == (8, 1) and out["observation.state"].shape == (8, 5)
+    assert step.observation({"observation.environment_state": torch.zeros(8, 3)})[
+        "observation.environment_state"
+    ].shape == (8, 3, 1)
+    assert step.observation({"observation.environment_state": torch.zeros(2, 1)})[
+        "observation.environment_state"
+    ].shape == (2, 1)
+    assert RestoreFeatureDimsStep(**step.get_config()).feature_dims == step.feature_dims

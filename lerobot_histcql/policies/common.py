@@ -14,6 +14,7 @@ from typing import Any
 import torch
 from lerobot.configs import FeatureType, NormalizationMode, PreTrainedConfig
 from lerobot.optim import AdamConfig
+from lerobot.processor import ObservationProcessorStep, ProcessorStepRegistry
 from torch import Tensor
 
 LOW_DIM_TYPES = (FeatureType.STATE, FeatureType.ENV)
@@ -208,14 +209,54 @@ def batch_window(batch: dict[str, Tensor], key: str, batch_size: int, length: in
     return batch[key].reshape(batch_size, length).to(like.dtype)
 
 
+@dataclass
+@ProcessorStepRegistry.register(name="histcql_restore_feature_dims")
+class RestoreFeatureDimsStep(ObservationProcessorStep):
+    """Give one-dimensional observation features their feature axis back.
+
+    LeRobotDataset returns a feature of shape (1,) (e.g. `drawerOpening` alone as the environment state)
+    as a scalar, so a batch holds [B] or a window [B, T] instead of [B, 1] / [B, T, 1]; LeRobot's batch
+    step would then mistake [B] for one unbatched frame. Envs already hand [B, 1], which stays as it is.
+    """
+
+    feature_dims: dict[str, int] = field(default_factory=dict)
+
+    def observation(self, observation: dict[str, Any]) -> dict[str, Any]:
+        for key, dim in self.feature_dims.items():
+            x = observation.get(key)
+            if dim == 1 and isinstance(x, Tensor) and (x.dim() == 0 or x.shape[-1] != 1):
+                observation[key] = x.unsqueeze(-1)
+        return observation
+
+    def get_config(self) -> dict[str, Any]:
+        return {"feature_dims": dict(self.feature_dims)}
+
+    def transform_features(self, features):
+        return features
+
+
 def make_histcql_pre_post_processors(
     config: HistcqlConfig, dataset_stats: dict[str, dict[str, Tensor]] | None = None
 ):
-    """LeRobot's standard policy pipelines: rename -> batch -> device -> normalise, and unnormalise -> cpu.
+    """LeRobot's standard policy pipelines plus the feature-axis fix for one-dimensional features:
+    rename -> restore feature dims -> batch -> device -> normalise, and unnormalise -> cpu.
 
     With this package's `normalization_mapping` that is: observations by mean/std, actions to [-1, 1]
     by min/max on the way in, and actions back to the dataset's range on the way out.
     """
-    from lerobot.processor import make_default_pre_post_processors
+    from lerobot.processor import make_default_policy_processor_steps, make_policy_processor_pipelines
 
-    return make_default_pre_post_processors(config, dataset_stats)
+    s = make_default_policy_processor_steps(config, dataset_stats)
+    dims = {
+        k: int(ft.shape[-1]) for k, ft in (config.input_features or {}).items() if ft.type in LOW_DIM_TYPES
+    }
+    return make_policy_processor_pipelines(
+        input_steps=[
+            s.rename_observations,
+            RestoreFeatureDimsStep(dims),
+            s.add_batch_dim,
+            s.to_device,
+            s.normalize,
+        ],
+        output_steps=[s.unnormalize, s.to_cpu],
+    )
