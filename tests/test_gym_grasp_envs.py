@@ -178,3 +178,36 @@ def test_render_rgb_array(task: str) -> None:
     assert img.shape == (256, 256, 3) and img.dtype == np.uint8
     assert img.std() > 10  # not blank: table, robot and furniture are visible
     env.close()
+
+
+def test_open_door_success_near_miss_and_latch() -> None:
+    env = gym_grasp.make_raw("OpenDoor-v0")
+    env.reset(seed=0)
+    _, reward, terminated, _, info = run_expert(env, "OpenDoor-v0")
+    assert terminated and info["is_success"] and reward == 0.0
+    assert info["door_angle"] >= np.pi / 4 and env.handle_turned
+
+    env.reset(seed=0)
+    # stop pulling at 30 degrees: the door must not swing on to 45
+    _, _, terminated, truncated, info = run_expert(env, "OpenDoor-v0", stop=lambda e: e.door_angle() > 0.52)
+    assert truncated and not info["is_success"] and 0.45 < info["door_angle"] < np.pi / 4
+
+
+def test_door_stays_shut_without_turning_the_handle() -> None:
+    env = gym_grasp.make_raw("OpenDoor-v0")
+    door = env.model.body("door").id
+    # a hard pull on the door (50 N toward the robot) with the handle untouched: it stays shut
+    env.reset(seed=1)
+    env.data.xfrc_applied[door, :3] = [-50.0, 0.0, 0.0]
+    for _ in range(30):
+        env.step(np.zeros(11))
+    assert env.door_angle() < 0.02 and not env.handle_turned and env._info({}, False)["latched"]
+    # the same pull with the lever held turned down opens it
+    env.reset(seed=1)
+    env.data.xfrc_applied[door, :3] = [-50.0, 0.0, 0.0]
+    lever = env.model.joint("lever_hinge")
+    for _ in range(30):
+        env.data.qpos[lever.qposadr[0]] = 0.6
+        env.data.qvel[lever.dofadr[0]] = 0.0
+        env.step(np.zeros(11))
+    assert env.handle_turned and env.door_angle() > 0.3

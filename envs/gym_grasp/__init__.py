@@ -35,6 +35,9 @@ TASKS: dict[str, TaskSpec] = {
         ("handlePos", "drawerOpening"),
         _HAND + ("drawerOpening",),
     ),
+    "OpenDoor-v0": TaskSpec(
+        "gym_grasp.tasks.open_door:OpenDoorEnv", 200, ("handlePos", "handlePose"), _HAND + ("handlePose",)
+    ),
     "CuedDrawer-v0": TaskSpec(
         "gym_grasp.tasks.cued_drawer:CuedDrawerEnv",
         40,

@@ -201,6 +201,9 @@ class GraspEnv(gym.Env):
     def _task_obs(self, obs_type: str) -> np.ndarray:
         raise KeyError(obs_type)
 
+    def _before_physics(self) -> None:
+        """Called once per control step before the physics substeps (e.g. OpenDoor's latch)."""
+
     def _success(self) -> bool:
         raise NotImplementedError
 
@@ -298,6 +301,7 @@ class GraspEnv(gym.Env):
         if self._steps < self.hold_steps:
             a = np.zeros(ACTION_DIM)  # the hand is held still: the action is ignored
         self._apply_action(a)
+        self._before_physics()
         mujoco.mj_step(self.model, self.data, nstep=N_SUBSTEPS)
         self._steps += 1
         self._prev_action = a

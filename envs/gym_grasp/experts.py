@@ -12,7 +12,16 @@ from typing import Any
 
 import numpy as np
 
-from gym_grasp.base import FINGER_STEP, POS_STEP, ROT_STEP, GraspEnv, quat_conj, quat_mul, quat_to_rotvec
+from gym_grasp.base import (
+    FINGER_STEP,
+    POS_STEP,
+    ROT_STEP,
+    GraspEnv,
+    quat_conj,
+    quat_mul,
+    quat_to_rotvec,
+    rotvec_to_quat,
+)
 
 State = dict[str, Any]
 
@@ -102,7 +111,61 @@ def _cued_drawer(s: State) -> np.ndarray:
     return _drawer_hook(s, s["handle_pos"][i], s["opening"][i], s["goal_opening"])
 
 
+def _rot_z(v: np.ndarray, angle: float) -> np.ndarray:
+    c, s_ = np.cos(angle), np.sin(angle)
+    return np.array([c * v[0] - s_ * v[1], s_ * v[0] + c * v[1], v[2]])
+
+
+def _open_door(s: State) -> np.ndarray:
+    """Hook the lever like a drawer bar, press it down to unlatch, pull the door along its arc."""
+    a = np.zeros(11)
+    pos, fingers = s["palm_pos"], s["fingers"]
+    door, lever = s["door_angle"], s["lever_angle"]
+    yaw = -door  # the door turns about -z; the hand turns with it to stay hooked
+    grasp = s["handle_pos"] + _rot_z(np.array([0.006, 0.0, 0.032]), yaw)
+    rel = _rot_z(pos - grasp, -yaw)  # in the door's frame
+    dx, dy, dz = np.abs(rel)
+    curl = float(np.min(fingers[2:]))
+    hook = np.array([0.0, 0.0, HOOK_CURL, HOOK_CURL, HOOK_CURL])
+    close = np.array([0.0, 0.0, 1.0, 1.0, 1.0])
+    at_grasp = dx < 0.015 and dy < 0.03 and dz < 0.015
+    # the lever blocks the fingers from closing fully: hooked already at a smaller curl
+    holding = dx < 0.04 and dy < 0.05 and dz < 0.035 and curl > 1.1
+    lowered = rel[2] < APPROACH_HEIGHT - 0.02
+    # turn with the door (yaw) and roll with the lever so the fingers stay along it
+    roll = quat_mul(rotvec_to_quat(np.array([-min(lever, 0.6), 0.0, 0.0])), s["default_quat"])
+    target_quat = quat_mul(rotvec_to_quat(np.array([0.0, 0.0, yaw])), roll)
+    if holding and (lever > 0.55 or door > 0.08):
+        # pull along the arc: tangent of the handle's circle about the hinge, pressing down a little
+        radial = s["handle_pos"] - s["hinge_pos"]
+        tangent = np.array([radial[1], -radial[0], 0.0])
+        tangent /= np.linalg.norm(tangent)
+        target = grasp + 0.1 * tangent
+        target[2] = grasp[2] - (0.02 if door < 0.15 else 0.0)
+        _move(a, s, target)
+        a[6:] = close
+    elif holding or (at_grasp and curl > 1.4):
+        # press the lever down: the palm sits on it, the fingers keep it hooked
+        _move(a, s, grasp - np.array([0.0, 0.0, 0.03]))
+        a[6:] = close
+    elif at_grasp:
+        _move(a, s, grasp)
+        a[6:] = close
+    elif (dx < 0.012 and dy < 0.02 and curl > HOOK_CURL - 0.15) or (lowered and dx < 0.015 and dy < 0.04):
+        _move(a, s, grasp)
+        _fingers_to(a, s, hook)
+    elif lowered and dx < 0.04:
+        _move(a, s, np.array([pos[0], pos[1], grasp[2] + APPROACH_HEIGHT]))
+        _fingers_to(a, s, hook - np.array([0.0, 0.0, 0.4, 0.4, 0.4]))
+    else:
+        _move(a, s, grasp + np.array([0.0, 0.0, APPROACH_HEIGHT]))
+        _fingers_to(a, s, hook)
+    _orient(a, s, target_quat)
+    return a
+
+
 EXPERTS: dict[str, Callable[[State], np.ndarray]] = {
+    "OpenDoor-v0": _open_door,
     "OpenDrawer-v0": _open_drawer,
     "CuedDrawer-v0": _cued_drawer,
 }
