@@ -1,5 +1,7 @@
 """End to end through LeRobot's own CLI: demos -> converter -> `lerobot-train` (each type) -> checkpoint
--> load with processors; `--resume=true` continues a run. Real subprocesses, tiny settings."""
+-> load with processors -> `lerobot-eval` on gym_grasp/OpenDrawer-v0; `--resume=true` continues a run.
+Real subprocesses, tiny settings. The demo file is the teleop-format fixture (its last demo is truncated,
+so `next.truncated` goes through the whole chain)."""
 
 from __future__ import annotations
 
@@ -110,6 +112,24 @@ def test_lerobot_train_each_type(policy_type, converted, tmp_path):
     policy.reset()
     action = post(policy.select_action(pre(obs)))
     assert action.shape == (1, 11) and torch.isfinite(action).all()
+
+    # lerobot-eval on the gym-grasp env, no extra flags: the plugin registers policy and env types.
+    ev_out = tmp_path / "eval"
+    args = [
+        str(BIN / "lerobot-eval"),
+        f"--policy.path={out / 'checkpoints' / 'last' / 'pretrained_model'}",
+        "--policy.device=cpu",
+        "--env.type=grasp",
+        "--env.task=OpenDrawer-v0",
+        "--env.episode_length=30",
+        "--eval.n_episodes=2",
+        "--eval.batch_size=2",
+        "--eval.use_async_envs=false",
+        f"--output_dir={ev_out}",
+    ]
+    _run(args, tmp_path)
+    overall = json.loads((ev_out / "eval_info.json").read_text())["overall"]
+    assert overall["n_episodes"] == 2 and 0.0 <= overall["pc_success"] <= 100.0
 
 
 @pytest.mark.slow

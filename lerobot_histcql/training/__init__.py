@@ -1,0 +1,1 @@
+"""The fast trainer `lerobot-histcql-train` (LeRobot's `TrainPipelineConfig`, in-memory windows)."""
