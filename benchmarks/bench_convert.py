@@ -11,16 +11,13 @@ from __future__ import annotations
 
 import argparse
 import shutil
-import sys
 import tempfile
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-
 from _common import median, other_cpu_percent, table, timed  # noqa: E402
-from hdf5_fixtures import write_teleop_hdf5  # noqa: E402
 from lerobot_histcql.converters import read_teleop, write_dataset  # noqa: E402
+from lerobot_histcql.converters.samples import write_teleop_hdf5  # noqa: E402
 from lerobot_histcql.converters.writer import write_frame_by_frame  # noqa: E402
 
 

@@ -2,7 +2,9 @@
 
 LeRobot's `register_third_party_plugins()` imports every installed distribution whose name starts
 with `lerobot_policy_`, using that name as the module. Importing this module registers everything
-lerobot-histcql adds: its policy types and the `grasp` env config.
+lerobot-histcql adds: the policy types bc, bc_rnn, cql, cql_ext and cql_rnn, and the `grasp` env
+config (`--env.type=grasp`).
 """
 
-import lerobot_histcql  # noqa: F401
+import lerobot_histcql.env_config  # noqa: F401
+import lerobot_histcql.policies  # noqa: F401

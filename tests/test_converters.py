@@ -192,3 +192,19 @@ def test_push_to_hub_offline_fails_clearly_and_keeps_local_dataset(teleop_file, 
     errors = [line for line in capsys.readouterr().err.splitlines() if "error:" in line]
     assert len(errors) == 1 and "push of t/d failed" in errors[0] and str(root) in errors[0]
     assert LeRobotDataset("t/d", root=root).meta.total_episodes == 3  # loads back offline by repo_id + root
+
+
+def test_robomimic_two_robot_files_default_to_both_robots(robomimic_file, tmp_path):
+    """Transport-style files (robot0_* and robot1_*) get both robots' default state keys."""
+    with h5py.File(robomimic_file, "a") as f:
+        for demo in f["data"].values():
+            for group in ("obs", "next_obs"):
+                for key in ("eef_pos", "eef_quat", "gripper_qpos"):
+                    demo[f"{group}/robot1_{key}"] = demo[f"{group}/robot0_{key}"][()] + 1.0
+    source = read_robomimic(robomimic_file)
+    assert source.state_keys == [
+        "robot0_eef_pos", "robot0_eef_quat", "robot0_gripper_qpos",
+        "robot1_eef_pos", "robot1_eef_quat", "robot1_gripper_qpos",
+    ]  # fmt: skip
+    assert source.state_names[9:12] == ["robot1_eef_pos.x", "robot1_eef_pos.y", "robot1_eef_pos.z"]
+    np.testing.assert_array_equal(source.episodes[0].state[:, 9:], source.episodes[0].state[:, :9] + 1.0)

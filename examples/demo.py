@@ -1,0 +1,87 @@
+"""The main job, end to end on a fresh machine (`make demo`).
+
+1. Record OpenDrawer demonstrations in MuJoCo with the human-proxy demonstrator
+   (`lerobot-histcql-demos`), in the gym-grasp demo layout.
+2. Write a small robomimic-format file (synthetic: robosuite is not needed).
+3. Convert both with `lerobot-histcql-convert` into LeRobotDataset v3 datasets.
+4. Load them back with LeRobot, with history windows, and print what a learner sees.
+
+Everything lands in `demo_output/` (override with `--out`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import torch
+from lerobot.datasets.lerobot_dataset import LeRobotDataset
+from lerobot_histcql.converters.samples import write_robomimic_hdf5
+
+from lerobot_histcql.data import InMemoryWindowDataset, history_indices
+
+BIN = Path(sys.executable).parent
+
+
+def run(*args: str) -> None:
+    print("$", " ".join(args), flush=True)
+    subprocess.run([str(BIN / args[0]), *args[1:]], check=True)
+
+
+def summarize(repo_id: str, root: Path, history: int) -> None:
+    meta = LeRobotDataset(repo_id, root=root).meta
+    fps = meta.fps
+    delta_timestamps = {
+        key: [i / fps for i in history_indices(history)]
+        for key in meta.features
+        if key.startswith("observation.")
+    }
+    dataset = LeRobotDataset(repo_id, root=root, delta_timestamps=delta_timestamps)
+    windows = InMemoryWindowDataset(dataset, delta_timestamps)
+    batch = windows.sample(4, generator=torch.Generator().manual_seed(0))
+    source = json.loads((root / "meta/source.json").read_text())
+    print(f"\n== {repo_id} ({source['source_format']} file {source['source_file']}) at {root}")
+    print(
+        f"   {meta.total_episodes} episodes, {meta.total_frames} frames at {fps} fps, task {meta.tasks.index[0]!r}"
+    )
+    for key in ("observation.state", "observation.environment_state", "action"):
+        names = meta.features[key]["names"]
+        print(f"   {key:31s} {len(names):3d} dims: {', '.join(names[:4])}{', ...' if len(names) > 4 else ''}")
+    frames = dataset.hf_dataset.with_format("numpy")[:]
+    print(f"   successful frames: {int(frames['next.success'].sum())}; "
+          f"truncated episode ends: {int(frames['next.truncated'].sum())}")  # fmt: skip
+    if source["masks"]:
+        print(f"   filter keys: {', '.join(f'{k} ({len(v)} episodes)' for k, v in source['masks'].items())}")
+    print(f"   history window {history_indices(history)}: batch observation.state {tuple(batch['observation.state'].shape)}"
+          f", padded at episode starts: {batch['observation.state_is_pad'][:, 0].tolist()}")  # fmt: skip
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=Path("demo_output"))
+    parser.add_argument("--num-demos", type=int, default=20)
+    args = parser.parse_args()
+    shutil.rmtree(args.out, ignore_errors=True)
+    args.out.mkdir(parents=True)
+
+    teleop_file = args.out / "open_drawer_human.hdf5"
+    run("lerobot-histcql-demos", "--task", "OpenDrawer-v0", "--demonstrator", "human",
+        "--num-demos", str(args.num_demos), "--seed", "0", "--out", str(teleop_file))  # fmt: skip
+    robomimic_file = write_robomimic_hdf5(args.out / "lift_low_dim.hdf5", lengths=(60, 45, 52, 70, 38))
+    print(f"wrote a robomimic-format sample file: {robomimic_file}")
+
+    run("lerobot-histcql-convert", "teleop", str(teleop_file), "--repo-id", "demo/open_drawer_human",
+        "--root", str(args.out / "open_drawer_human"))  # fmt: skip
+    run("lerobot-histcql-convert", "robomimic", str(robomimic_file), "--repo-id", "demo/lift",
+        "--root", str(args.out / "lift"))  # fmt: skip
+
+    summarize("demo/open_drawer_human", args.out / "open_drawer_human", history=2)
+    summarize("demo/lift", args.out / "lift", history=4)
+
+
+if __name__ == "__main__":
+    main()
