@@ -207,4 +207,9 @@ def test_robomimic_two_robot_files_default_to_both_robots(robomimic_file, tmp_pa
         "robot1_eef_pos", "robot1_eef_quat", "robot1_gripper_qpos",
     ]  # fmt: skip
     assert source.state_names[9:12] == ["robot1_eef_pos.x", "robot1_eef_pos.y", "robot1_eef_pos.z"]
-    np.testing.assert_array_equal(source.episodes[0].state[:, 9:], source.episodes[0].state[:, :9] + 1.0)
+    with h5py.File(robomimic_file) as f:
+        demo = f["data/demo_0/obs"]
+        robot1 = np.concatenate(
+            [demo[f"robot1_{k}"][()] for k in ("eef_pos", "eef_quat", "gripper_qpos")], axis=1
+        )
+    np.testing.assert_array_equal(source.episodes[0].state[:, 9:], robot1.astype(np.float32))
