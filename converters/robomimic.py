@@ -125,6 +125,7 @@ def read_robomimic(
         reward_key="rewards",
         state_keys=list(state_keys),
         env_state_keys=list(env_state_keys),
+        key_sizes={k: sizes[f"obs/{k}"] for k in [*state_keys, *env_state_keys]},
         state_names=names_for(state_keys),
         env_state_names=names_for(env_state_keys),
         action_names=[f"action.{i}" for i in range(sizes["actions"])],

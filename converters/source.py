@@ -43,6 +43,7 @@ class SourceData:
     env_args: dict[str, Any]
     state_keys: list[str]
     env_state_keys: list[str]
+    key_sizes: dict[str, int]  # dimensions of each state key
     state_names: list[str]
     env_state_names: list[str]
     action_names: list[str]

@@ -128,6 +128,7 @@ def read_teleop(path: Path | str, obs_types: list[str] | None = None, reward: st
         reward_key=REWARD_KEYS[reward],
         state_keys=robot_types,
         env_state_keys=object_types,
+        key_sizes={k: sizes[f"obs/{k}"] for k in obs_types},
         state_names=names_for(robot_types),
         env_state_names=names_for(object_types),
         action_names=ACTION_NAMES,

@@ -5,8 +5,8 @@ LeRobot's own writer (`add_frame` + `save_episode`) builds a `datasets.Dataset`,
 frames/s here. We write the same files once: the frame table straight from numpy through pyarrow,
 the episode table in one go, and `stats.json` from per-episode statistics computed as LeRobot's
 `compute_episode_stats` does (`stats.py`) and LeRobot's own `aggregate_stats`, so the numbers are
-the ones LeRobot itself would have written. Everything is
-built in a temporary folder next to the destination and moved into place only when complete.
+the ones LeRobot itself would have written. Everything is built in a temporary folder next to
+the destination and moved into place only when complete.
 """
 
 from __future__ import annotations
@@ -187,12 +187,11 @@ def write_frame_by_frame(source: SourceData, repo_id: str, root: Path, fps: int,
 def source_info(source: SourceData) -> dict[str, Any]:
     """What `meta/source.json` records: where the data came from and how each vector is composed."""
 
-    def composition(keys: list[str], names: list[str]) -> list[dict[str, Any]]:
+    def composition(keys: list[str]) -> list[dict[str, Any]]:
         parts, start = [], 0
         for key in keys:
-            size = sum(1 for n in names[start:] if n.startswith(f"{key}."))
-            parts.append({"key": key, "start": start, "size": size})
-            start += size
+            parts.append({"key": key, "start": start, "size": source.key_sizes[key]})
+            start += source.key_sizes[key]
         return parts
 
     return {
@@ -201,8 +200,8 @@ def source_info(source: SourceData) -> dict[str, Any]:
         "env_args": source.env_args,
         "reward_key": source.reward_key,
         "composition": {
-            "observation.state": composition(source.state_keys, source.state_names),
-            "observation.environment_state": composition(source.env_state_keys, source.env_state_names),
+            "observation.state": composition(source.state_keys),
+            "observation.environment_state": composition(source.env_state_keys),
         },
         "demos": [e.name for e in source.episodes],
         "masks": source.masks,
