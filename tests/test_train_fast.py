@@ -195,3 +195,24 @@ def test_validation_loss_is_deterministic_and_leaves_training_rng(tmp_path):
     # Metrics stay tensors for the fast trainer (no host sync in forward).
     _, info = policy.forward(pre(data[torch.arange(4)]))
     assert all(isinstance(v, torch.Tensor) for v in info.values())
+
+
+@pytest.mark.slow
+def test_env_with_another_composition_fails_naming_the_dimension(machine_dataset, tmp_path):
+    """Demos recorded with (handPose, handDofPos, drawerOpening), evaluated with handlePos instead."""
+    args = [
+        str(BIN / "lerobot-histcql-train"),
+        f"--dataset.repo_id={REPO}",
+        f"--dataset.root={machine_dataset}",
+        "--policy.device=cpu",
+        f"--output_dir={tmp_path / 'run'}",
+        *TINY_CQL_EXT,
+        *ENV,
+        "--env.obs_types=[handPose,handDofPos,handlePos]",
+        "--steps=2",
+    ]
+    proc = subprocess.run(args, cwd=tmp_path, env=_env(), capture_output=True, text=True, timeout=300)
+    assert proc.returncode != 0
+    assert "FeatureMismatchError" in proc.stderr
+    assert "'observation.environment_state' dimension 0 differs" in proc.stderr
+    assert "'drawerOpening.0'" in proc.stderr and "'handlePos.x'" in proc.stderr

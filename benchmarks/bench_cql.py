@@ -1,0 +1,304 @@
+"""CQL updates per second in the thesis setting: our `cql` policy vs robomimic 0.3.0 vs d3rlpy 2.8.1.
+
+Setting (issue 4): observation 30-D, action 11-D, batch 256, actor and critics (256, 512, 256), two
+critics, 10 uniform + 10 current-policy + 10 next-policy samples in the log-sum-exp, one backup sample.
+One update = our policy's `forward` + backward + Adam step + `update()` (what `lerobot-train` runs),
+robomimic's `CQL.train_on_batch`, or d3rlpy's `CQL.update`, each on the same random data.
+
+Printed beside each figure: the analytic FLOP count of one update at the minimal count, the measured
+float32 matmul rate of this machine, and the CPU use of every other process during each timed block
+(other load ruins these figures: run on a quiet machine).
+
+    .venv/bin/python benchmarks/bench_cql.py                        # ours only
+    .venv/bin/python benchmarks/bench_cql.py --others /tmp/bench-venv/bin/python   # + robomimic, d3rlpy
+
+robomimic and d3rlpy live in their own venv (d3rlpy pins gymnasium 1.0), never in .venv; see
+`benchmarks/README.md` for how that venv is made.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+OBS, ACT, BATCH, HIDDEN, N, ENSEMBLE = 30, 11, 256, (256, 512, 256), 10, 2
+
+
+# ---- measurement helpers ---------------------------------------------------------------------------
+
+
+def _other_cpu_seconds() -> float:
+    import psutil
+
+    me = {os.getpid(), *(c.pid for c in psutil.Process().children(recursive=True))}
+    total = 0.0
+    for p in psutil.process_iter():
+        if p.pid in me:
+            continue
+        with contextlib.suppress(psutil.Error):
+            t = p.cpu_times()
+            total += t.user + t.system
+    return total
+
+
+@contextlib.contextmanager
+def timed_block(result: dict):
+    """Wall time of the block and the other processes' CPU use during it (percent of one core)."""
+    c0, t0 = _other_cpu_seconds(), time.perf_counter()
+    yield
+    wall = time.perf_counter() - t0
+    result["wall_s"] = wall
+    result["other_cpu_pct"] = 100.0 * (_other_cpu_seconds() - c0) / wall
+
+
+def mlp_flops(rows: int, dims: list[int], passes: float) -> float:
+    """2 * in * out multiply-adds per row and layer, times `passes` (1 forward, 3 fwd+bwd, 2 fwd+input-grad)."""
+    return sum(2.0 * rows * a * b for a, b in zip(dims[:-1], dims[1:], strict=True)) * passes
+
+
+def cql_update_flops() -> float:
+    """Matmul FLOPs of one CQL update at the minimal count (what any implementation must compute)."""
+    actor = [OBS, *HIDDEN, 2 * ACT]
+    critic = [OBS + ACT, *HIDDEN, 1]
+    f = mlp_flops(BATCH, actor, 3)  # actor at s: forward and backward
+    f += mlp_flops(BATCH, actor, 1)  # actor at s': samples only
+    f += ENSEMBLE * mlp_flops(BATCH * (1 + 3 * N), critic, 3)  # critics on data + 3N CQL actions
+    f += ENSEMBLE * mlp_flops(BATCH, critic, 1)  # target critics on the backup action
+    f += ENSEMBLE * mlp_flops(BATCH, critic, 2)  # critics on pi(s) for the actor loss (input grads only)
+    return f
+
+
+def matmul_gflops(seconds: float = 2.0) -> float:
+    import torch
+
+    a, b = torch.randn(BATCH * (1 + 3 * N), 512), torch.randn(512, 256)
+    for _ in range(3):
+        a @ b
+    n, t0 = 0, time.perf_counter()
+    while time.perf_counter() - t0 < seconds:
+        a @ b
+        n += 1
+    return 2.0 * a.shape[0] * 512 * 256 * n / (time.perf_counter() - t0) / 1e9
+
+
+# ---- the three implementations ----------------------------------------------------------------------
+
+
+def make_ours(device: str, compile_: bool = False):
+    import torch
+    from lerobot.configs import FeatureType, PolicyFeature
+
+    from lerobot_histcql.policies.cql.configuration_cql import CQLConfig
+    from lerobot_histcql.policies.cql.modeling_cql import CQLPolicy
+
+    cfg = CQLConfig(
+        device=device,
+        input_features={"observation.state": PolicyFeature(FeatureType.STATE, (OBS,))},
+        output_features={"action": PolicyFeature(FeatureType.ACTION, (ACT,))},
+        actor_layer_dims=HIDDEN,
+        critic_layer_dims=HIDDEN,
+        num_random_actions=N,
+    )
+    policy = CQLPolicy(cfg).to(device)
+    policy.metrics_as_floats = False
+    opt = torch.optim.Adam(policy.get_optim_params())
+    g = torch.Generator(device=device).manual_seed(0)
+    batch = {
+        "observation.state": torch.randn(BATCH, 2, OBS, device=device, generator=g),
+        "observation.state_is_pad": torch.zeros(BATCH, 2, dtype=torch.bool, device=device),
+        "action": torch.rand(BATCH, ACT, device=device, generator=g) * 2 - 1,
+        "next.reward": -torch.ones(BATCH, device=device),
+        "next.done": torch.zeros(BATCH, dtype=torch.bool, device=device),
+    }
+
+    def step():
+        loss, _ = policy.forward(batch)
+        loss.backward()
+        opt.step()
+        opt.zero_grad(set_to_none=True)
+        policy.update()
+
+    if compile_:
+        step = torch.compile(step)
+
+    def sync():
+        if device.startswith("cuda"):
+            torch.cuda.synchronize()
+
+    return step, sync
+
+
+def make_robomimic(device: str):
+    import numpy as np
+    import robomimic.utils.obs_utils as obs_utils
+    import torch
+    from robomimic.algo import algo_factory
+    from robomimic.config import config_factory
+
+    config = config_factory("cql")
+    with config.values_unlocked():
+        config.observation.modalities.obs.low_dim = ["obs"]
+        config.algo.actor.layer_dims = HIDDEN
+        config.algo.critic.layer_dims = HIDDEN
+        config.algo.critic.num_random_actions = N
+        config.algo.critic.num_action_samples = 1
+    obs_utils.initialize_obs_utils_with_config(config)
+    algo = algo_factory(
+        config.algo_name, config, obs_key_shapes={"obs": [OBS]}, ac_dim=ACT, device=torch.device(device)
+    )
+    rng = np.random.default_rng(0)
+    batch = {
+        "obs": {"obs": torch.tensor(rng.normal(size=(BATCH, OBS)), dtype=torch.float32, device=device)},
+        "next_obs": {"obs": torch.tensor(rng.normal(size=(BATCH, OBS)), dtype=torch.float32, device=device)},
+        "goal_obs": None,
+        "actions": torch.tensor(rng.uniform(-1, 1, size=(BATCH, ACT)), dtype=torch.float32, device=device),
+        "rewards": -torch.ones(BATCH, 1, device=device),
+        "dones": torch.zeros(BATCH, 1, device=device),
+    }
+
+    def step():
+        algo.train_on_batch(batch, epoch=0)
+
+    return step, lambda: None
+
+
+def make_d3rlpy(device: str):
+    import d3rlpy
+    import numpy as np
+    import torch
+    from d3rlpy.models.encoders import VectorEncoderFactory
+
+    rng = np.random.default_rng(0)
+    enc = VectorEncoderFactory(hidden_units=list(HIDDEN))
+    cql = d3rlpy.algos.CQLConfig(
+        batch_size=BATCH,
+        actor_encoder_factory=enc,
+        critic_encoder_factory=enc,
+        n_action_samples=N,
+        n_critics=ENSEMBLE,
+    ).create(device=device if device != "cpu" else False)
+    cql.create_impl((OBS,), ACT)
+    from d3rlpy.dataset import TransitionMiniBatch
+    from d3rlpy.dataset.transition_pickers import Transition
+
+    transitions = [
+        Transition(
+            observation=rng.normal(size=OBS).astype(np.float32),
+            action=rng.uniform(-1, 1, size=ACT).astype(np.float32),
+            reward=np.array([-1.0], dtype=np.float32),
+            next_observation=rng.normal(size=OBS).astype(np.float32),
+            next_action=rng.uniform(-1, 1, size=ACT).astype(np.float32),
+            terminal=0.0,
+            interval=1,
+            rewards_to_go=np.array([[-1.0]], dtype=np.float32),
+        )
+        for _ in range(BATCH)
+    ]
+    mb = TransitionMiniBatch.from_transitions(transitions)
+
+    def step():
+        cql.update(mb)
+
+    del torch
+    return step, lambda: None
+
+
+# ---- driver -------------------------------------------------------------------------------------------
+
+
+def run_one(impl: str, updates: int, device: str, compile_: bool) -> dict:
+    import torch
+
+    torch.manual_seed(0)
+    step, sync = {
+        "ours": lambda d: make_ours(d, compile_),
+        "robomimic": make_robomimic,
+        "d3rlpy": make_d3rlpy,
+    }[impl](device)
+    for _ in range(3):  # warm-up (allocator, compile)
+        step()
+    sync()
+    res: dict = {
+        "impl": impl + (" (torch.compile)" if compile_ else ""),
+        "updates": updates,
+        "threads": torch.get_num_threads(),
+        "torch": torch.__version__,
+    }
+    with timed_block(res):
+        for _ in range(updates):
+            step()
+        sync()
+    res["updates_per_s"] = updates / res["wall_s"]
+    return res
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument(
+        "--impl", choices=["ours", "robomimic", "d3rlpy"], default=None, help="run one, print JSON"
+    )
+    p.add_argument("--updates", type=int, default=10)
+    p.add_argument("--device", default="cpu")
+    p.add_argument("--compile", action="store_true", help="torch.compile our update step")
+    p.add_argument("--others", default=None, help="python of a venv with robomimic 0.3.0 and d3rlpy 2.8.1")
+    args = p.parse_args()
+    if args.impl is not None:
+        print(json.dumps(run_one(args.impl, args.updates, args.device, args.compile)))
+        return
+
+    flops = cql_update_flops()
+    rate = matmul_gflops()
+    print(
+        f"one CQL update at the minimal count: {flops / 1e9:.1f} GFLOP; float32 matmul here: {rate:.1f} GFLOP/s "
+        f"-> floor {rate * 1e9 / flops:.2f} updates/s"
+    )
+    results = []
+    jobs = [(sys.executable, "ours", [])]
+    if args.compile:
+        jobs.append((sys.executable, "ours", ["--compile"]))
+    if args.others:
+        jobs += [(args.others, "robomimic", []), (args.others, "d3rlpy", [])]
+    here = Path(__file__).resolve()
+    for python, impl, extra in jobs:  # back to back, each in a fresh process
+        out = subprocess.run(
+            [
+                python,
+                str(here),
+                "--impl",
+                impl,
+                "--updates",
+                str(args.updates),
+                "--device",
+                args.device,
+                *extra,
+            ],
+            capture_output=True,
+            text=True,
+            check=False,
+            env={**os.environ, "PYTHONPATH": str(here.parent.parent)},
+        )
+        if out.returncode != 0:
+            print(f"{impl}: failed\n{out.stderr[-2000:]}")
+            continue
+        results.append(json.loads(out.stdout.strip().splitlines()[-1]))
+    base = {r["impl"]: r["updates_per_s"] for r in results}
+    print(f"{'implementation':<24}{'updates/s':>10}{'GFLOP/s':>9}{'of matmul':>10}{'other CPU %':>12}")
+    for r in results:
+        g = r["updates_per_s"] * flops / 1e9
+        print(
+            f"{r['impl']:<24}{r['updates_per_s']:>10.2f}{g:>9.1f}{g / rate:>10.0%}{r['other_cpu_pct']:>12.0f}"
+        )
+    ours = base.get("ours")
+    for other in ("d3rlpy", "robomimic"):
+        if ours and other in base:
+            print(f"ours / {other}: {ours / base[other]:.2f}x")
+
+
+if __name__ == "__main__":
+    main()
