@@ -211,3 +211,29 @@ def test_door_stays_shut_without_turning_the_handle() -> None:
         env.data.qvel[lever.dofadr[0]] = 0.0
         env.step(np.zeros(11))
     assert env.handle_turned and env.door_angle() > 0.3
+
+
+def test_lift_object_success_near_miss_and_drop() -> None:
+    env = gym_grasp.make_raw("LiftObject-v0")
+    starts = []
+    for seed in range(3):
+        env.reset(seed=seed)
+        starts.append(env.data.xpos[env._obj].copy())
+        assert abs(env.rest_height - 0.024) < 0.003  # it came to rest lying on the table
+    assert np.linalg.norm(starts[0][:2] - starts[1][:2]) > 0.01  # dropped at random positions
+
+    env.reset(seed=0)
+    _, reward, terminated, _, info = run_expert(env, "LiftObject-v0")
+    assert terminated and info["is_success"] and reward == 0.0 and info["height_gain"] >= 0.10
+
+    # the same grasp, but the hand stops rising past 6 cm: the lemon never reaches 10 cm
+    env.reset(seed=0)
+    best, success = 0.0, False
+    for _ in range(60):
+        a = expert_action("LiftObject-v0", task_state(env))
+        if env.height_gain() > 0.06:
+            a[:6] = 0.0
+        _, reward, terminated, _, info = env.step(a)
+        best, success = max(best, info["height_gain"]), success or info["is_success"]
+        assert not terminated and reward == -1.0
+    assert not success and 0.06 < best < 0.10

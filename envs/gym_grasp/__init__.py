@@ -6,9 +6,16 @@ nor the env modules (the teleop converter imports `gym_grasp.obs_spec` on machin
 
 from __future__ import annotations
 
+import os
 from typing import NamedTuple
 
 import gymnasium as gym
+
+# Offscreen rendering needs a headless GL. Mesa's EGL works without a display, so default to it
+# (before anything imports MuJoCo, which reads MUJOCO_GL once); a user's choice always wins, and
+# with a display (the teleop viewer) MuJoCo's own default (GLFW) stays.
+if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
+    os.environ["MUJOCO_GL"] = "egl"
 
 from gym_grasp.obs_spec import ROBOT_OBS_TYPES
 
@@ -37,6 +44,9 @@ TASKS: dict[str, TaskSpec] = {
     ),
     "OpenDoor-v0": TaskSpec(
         "gym_grasp.tasks.open_door:OpenDoorEnv", 200, ("handlePos", "handlePose"), _HAND + ("handlePose",)
+    ),
+    "LiftObject-v0": TaskSpec(
+        "gym_grasp.tasks.lift_object:LiftObjectEnv", 200, (), _HAND + ("objectPos", "objectRot")
     ),
     "CuedDrawer-v0": TaskSpec(
         "gym_grasp.tasks.cued_drawer:CuedDrawerEnv",

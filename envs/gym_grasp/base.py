@@ -17,22 +17,15 @@ Actions outside [-1, 1] are clipped to it (element-wise); NaN or infinite action
 
 from __future__ import annotations
 
-import os
+from pathlib import Path
+from typing import Any
 
-# Offscreen rendering needs a headless GL; EGL (Mesa's libegl) works without a display. Set it
-# before MuJoCo is imported, and never override a user's choice.
-if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
-    os.environ["MUJOCO_GL"] = "egl"
+import gymnasium as gym
+import mujoco  # the package __init__ ran first and chose the headless GL backend (MUJOCO_GL)
+import numpy as np
 
-from pathlib import Path  # noqa: E402
-from typing import Any  # noqa: E402
-
-import gymnasium as gym  # noqa: E402
-import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
-
-from gym_grasp import GENERIC_OBJECT_TYPES  # noqa: E402
-from gym_grasp.obs_spec import OBS_SIZES, ROBOT_OBS_TYPES, split_robot_object  # noqa: E402
+from gym_grasp import GENERIC_OBJECT_TYPES
+from gym_grasp.obs_spec import OBS_SIZES, ROBOT_OBS_TYPES, split_robot_object
 
 ASSETS = Path(__file__).resolve().parent / "assets"
 
@@ -158,6 +151,7 @@ class GraspEnv(gym.Env):
         m = self.model
         self._arm_qadr = np.array([m.joint(j).qposadr[0] for j in ARM_JOINTS])
         self._arm_dadr = np.array([m.joint(j).dofadr[0] for j in ARM_JOINTS])
+        self._arm_range = np.array([m.joint(j).range for j in ARM_JOINTS])
         self._hand_qadr = np.array([m.joint(j).qposadr[0] for j in HAND_JOINTS])
         self._hand_dadr = np.array([m.joint(j).dofadr[0] for j in HAND_JOINTS])
         self._act_qadr = np.array([m.joint(j).qposadr[0] for j in ACTUATED_HAND_JOINTS])
@@ -234,7 +228,11 @@ class GraspEnv(gym.Env):
         """Iterate DLS IK kinematically (no dynamics) to place the arm at a pose during reset."""
         for _ in range(iters):
             dq = self._ik_step(target_pos, target_quat)
-            self.data.qpos[self._arm_qadr] += dq
+            norm = np.linalg.norm(dq)
+            if norm > 0.2:  # small steps converge to the solution nearest the seed
+                dq *= 0.2 / norm
+            q = self.data.qpos[self._arm_qadr] + dq
+            self.data.qpos[self._arm_qadr] = np.clip(q, self._arm_range[:, 0], self._arm_range[:, 1])
             mujoco.mj_kinematics(self.model, self.data)
             mujoco.mj_comPos(self.model, self.data)
             if np.linalg.norm(dq) < 1e-7:

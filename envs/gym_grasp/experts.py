@@ -164,7 +164,64 @@ def _open_door(s: State) -> np.ndarray:
     return a
 
 
+# Grasp pose, found by a grid search over palm offsets and thumb pre-shapes in this simulator:
+# palm centre 5.3 cm above the lemon centre, lemon 1.5 cm ahead of the palm centre and 2.5 cm to
+# the thumb side; the opposed thumb stays put and the fingers curl the lemon against it.
+LIFT_PALM_ABOVE = 0.053
+LIFT_OFFSET = np.array([0.015, 0.025, 0.0])  # lemon centre - palm centre, in the yawed default frame
+LIFT_PRESHAPE = np.array([1.57, 0.0, 0.0, 0.0, 0.0])  # thumb opposed and straight, fingers open
+LIFT_TOL = (0.01, 0.15)  # xy (m) and yaw (rad) alignment over the lemon before coming down
+LIFT_DESCENT = 0.4  # action cap while coming down
+LIFT_CLOSE = np.array([0.0, 0.0, 1.0, 1.0, 1.0])  # fingers curl the lemon against the thumb
+
+
+def _lift_object(s: State) -> np.ndarray:
+    """Align the finger spread with the lemon's long axis, come down over it, curl the fingers
+    to pinch it against the opposed thumb, lift."""
+    a = np.zeros(11)
+    pos, fingers = s["palm_pos"], s["fingers"]
+    obj = s["object_pos"]
+    long_axis = s["object_mat"][:, 0]
+    # the finger-spread axis (world y at the default pose) goes along the lemon: yaw modulo pi
+    yaw = float(np.arctan2(long_axis[1], long_axis[0]) - np.pi / 2)
+    yaw = (yaw + np.pi / 2) % np.pi - np.pi / 2
+    target_quat = quat_mul(rotvec_to_quat(np.array([0.0, 0.0, yaw])), s["default_quat"])
+    yaw_err = np.linalg.norm(quat_to_rotvec(quat_mul(target_quat, quat_conj(s["palm_quat"]))))
+    grasp = obj - _rot_z(LIFT_OFFSET, yaw) + np.array([0.0, 0.0, LIFT_PALM_ABOVE])
+    rel = pos - grasp
+    curl = float(np.mean(fingers[2:]))
+    in_hand = np.linalg.norm(rel[:2]) < 0.02 and abs(rel[2]) < 0.02
+    xy = float(np.linalg.norm(rel[:2]))
+    # once low over the lemon, looser tolerances: touching it moves it a little, and backing off
+    # to re-align would only push it further
+    low = rel[2] < 0.03
+    if in_hand and curl > 1.0:
+        _move(a, s, np.array([pos[0], pos[1], pos[2] + 0.1]))
+        a[6:] = LIFT_CLOSE
+    elif (
+        (np.linalg.norm(rel) < 0.006 and yaw_err < 0.15)
+        or (low and abs(rel[2]) < 0.008 and xy < 0.015)
+        or (in_hand and curl > 0.3)
+    ):
+        _move(a, s, grasp)
+        a[6:] = LIFT_CLOSE
+    elif (xy < LIFT_TOL[0] and yaw_err < LIFT_TOL[1] and rel[2] < 0.07) or (
+        low and xy < 0.025 and yaw_err < 0.5
+    ):
+        _move(a, s, grasp)
+        a[:3] = np.clip(a[:3], -LIFT_DESCENT, LIFT_DESCENT)  # gently: a knock sends the lemon rolling
+        _fingers_to(a, s, LIFT_PRESHAPE)
+        if low:
+            a[6:8] = 0.0  # let the thumb give way where it touches the lemon
+    else:
+        _move(a, s, grasp + np.array([0.0, 0.0, 0.06]))
+        _fingers_to(a, s, LIFT_PRESHAPE)
+    _orient(a, s, target_quat)
+    return a
+
+
 EXPERTS: dict[str, Callable[[State], np.ndarray]] = {
+    "LiftObject-v0": _lift_object,
     "OpenDoor-v0": _open_door,
     "OpenDrawer-v0": _open_drawer,
     "CuedDrawer-v0": _cued_drawer,

@@ -54,18 +54,18 @@
                     <geom name="palm" class="hand" type="box" size="0.015 0.045 0.045" pos="0 0 0.07"/>
                     <site name="palm" pos="0 0 0.07" size="0.005" rgba="1 0 0 1" group="4"/>
                     <!-- thumb: rotation about -z (0 = in the palm plane, 1.57 = opposed), bend toward the fingertips -->
-                    <body name="thumb_base" pos="0.02 0.04 0.035" gravcomp="1">
+                    <body name="thumb_base" pos="0.012 0.04 0.035" gravcomp="1">
                       <inertial pos="0 0.01 0" mass="0.02" diaginertia="4e-6 4e-6 4e-6"/>
                       <joint name="thumb_rotation" class="hand" axis="0 0 -1" range="0 1.57"/>
-                      <body name="thumb_prox" pos="0 0.015 0" quat="1 -1 0 0" gravcomp="1">
+                      <body name="thumb_prox" pos="0 0.012 0.009" quat="0.9487 -0.3162 0 0" gravcomp="1">
                         <inertial pos="0 0 0.022" mass="0.02" diaginertia="4e-6 4e-6 1e-6"/>
                         <joint name="thumb_bend" class="hand" axis="1 0 0" range="0 1.4"/>
-                        <geom class="hand" type="capsule" size="0.01" fromto="0 0 0 0 0 0.045"/>
-                        <body name="thumb_dist" pos="0 0 0.045" gravcomp="1">
+                        <geom class="hand" type="capsule" size="0.01" fromto="0 0 0 0 0 0.035"/>
+                        <body name="thumb_dist" pos="0 0 0.035" gravcomp="1">
                           <inertial pos="0 0 0.017" mass="0.015" diaginertia="2e-6 2e-6 1e-6"/>
                           <joint name="thumb_distal" class="hand" axis="1 0 0" range="0 1.4"/>
-                          <geom name="thumb_tip" class="hand" type="capsule" size="0.009" fromto="0 0 0 0 0 0.035"/>
-                          <site name="thumb_tip" pos="0 0 0.044" size="0.004" group="4"/>
+                          <geom name="thumb_tip" class="hand" type="capsule" size="0.009" fromto="0 0 0 0 0 0.03"/>
+                          <site name="thumb_tip" pos="0 0 0.039" size="0.004" group="4"/>
                         </body>
                       </body>
                     </body>
