@@ -237,3 +237,48 @@ def test_lift_object_success_near_miss_and_drop() -> None:
         best, success = max(best, info["height_gain"]), success or info["is_success"]
         assert not terminated and reward == -1.0
     assert not success and 0.06 < best < 0.10
+
+
+def _place_particles_in_bowl(env, count: int) -> None:
+    """Move `count` particles just above the bowl floor (state surgery: tests the success rule)."""
+    bowl = env.data.site_xpos[env._bowl_site]
+    rng = np.random.default_rng(0)
+    for i in range(count):
+        joint = env.model.body_jntadr[env._particles[i]]
+        adr, dadr = env.model.jnt_qposadr[joint], env.model.jnt_dofadr[joint]
+        xy = rng.uniform(-0.025, 0.025, size=2)
+        env.data.qpos[adr : adr + 7] = [bowl[0] + xy[0], bowl[1] + xy[1], bowl[2] + 0.008, 1, 0, 0, 0]
+        env.data.qvel[dadr : dadr + 6] = 0.0
+
+
+def test_pour_cup_success_rule() -> None:
+    env = gym_grasp.make_raw("PourCup-v0")
+    _, info = env.reset(seed=0)
+    assert env.n_particles >= 30
+    assert info["particles_in_cup"] == 1.0 and info["particles_in_bowl"] == 0.0
+    assert not env.expert_state()["in_bowl"]
+    # 27 of 30 particles (90%) in the bowl, the cup on the table: success
+    _place_particles_in_bowl(env, 27)
+    _, reward, terminated, _, info = env.step(np.zeros(11))
+    assert info["particles_in_bowl"] >= 0.9 and info["is_success"] and terminated and reward == 0.0
+    # 26 of 30 (87%): a near miss
+    env.reset(seed=0)
+    _place_particles_in_bowl(env, 26)
+    _, reward, terminated, _, info = env.step(np.zeros(11))
+    assert not info["is_success"] and not terminated and reward == -1.0
+
+
+def test_pour_cup_no_success_with_the_full_cup_in_the_bowl() -> None:
+    env = gym_grasp.make_raw("PourCup-v0")
+    env.reset(seed=0)
+    # drop the full cup, particles and all, into the bowl
+    shift = env.data.site_xpos[env._bowl_site] - env.data.xpos[env._obj]
+    shift[2] = 0.01
+    for body in [env._obj, *env._particles]:
+        adr = env.model.jnt_qposadr[env.model.body_jntadr[body]]
+        env.data.qpos[adr : adr + 3] += shift
+    info = {}
+    for _ in range(10):
+        _, _, _, _, info = env.step(np.zeros(11))
+    assert info["cup_in_bowl"] and info["particles_in_bowl"] >= 0.9
+    assert not info["is_success"]

@@ -48,6 +48,12 @@ TASKS: dict[str, TaskSpec] = {
     "LiftObject-v0": TaskSpec(
         "gym_grasp.tasks.lift_object:LiftObjectEnv", 200, (), _HAND + ("objectPos", "objectRot")
     ),
+    "PourCup-v0": TaskSpec(
+        "gym_grasp.tasks.pour_cup:PourCupEnv",
+        250,
+        ("fullCupPose", "emptyCupPose"),
+        _HAND + ("fullCupPose", "emptyCupPose"),
+    ),
     "CuedDrawer-v0": TaskSpec(
         "gym_grasp.tasks.cued_drawer:CuedDrawerEnv",
         40,

@@ -1,0 +1,109 @@
+"""PourCup-v0: pour the particles from the full cup into the bowl (the "empty cup")."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from gym_grasp import TASKS
+from gym_grasp.base import GraspEnv
+
+SUCCESS_FRACTION = 0.9  # of the particles in the bowl, thesis 2.1.1
+BOWL_XY = 0.05  # m: a particle is in the bowl within this horizontal distance of its centre
+BOWL_Z = 0.02  # m: ... and this height above or below its floor (REFERENCE.md section 3)
+CUP_IN_BOWL_XY = 0.08  # m: the cup counts as sitting in the bowl this close to it, horizontally
+CUP_IN_BOWL_Z = 0.05  # m: ... with its base this low
+SETTLE_TIME = 0.3  # s the particles get to settle in the cup at reset
+
+
+class PourCupEnv(GraspEnv):
+    xml_file = "pour_cup.xml"
+    task = "PourCup-v0"
+    task_description = "Pour the particles from the cup into the bowl."
+    horizon = TASKS["PourCup-v0"].horizon
+    task_obs_types = TASKS["PourCup-v0"].task_obs_types
+    default_obs_types = TASKS["PourCup-v0"].default_obs_types
+    object_body = "cup"
+    default_hand_pos = (0.5, 0.06, 0.25)
+    # pitched 0.5 rad about world y (fingers down): the +-pi/2 workspace then allows pouring (pitching
+    # the fingers down) 2 rad past upright
+    default_hand_quat = (0.5102, 0.0, 0.8601, 0.0)
+    default_fingers = (0.0, 0.0, 0.6, 0.6, 0.6)
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(**kwargs)
+        m = self.model
+        self._particles = np.array([m.body(f"p{i}").id for i in range(self.n_particles)])
+        self._bowl = m.body("bowl").id
+        self._bowl_site = m.site("bowl").id
+        self._bar = m.site("cup_bar").id
+        self._mouth = m.site("cup_mouth").id
+        self._init_qpos = self.data.qpos.copy()
+
+    @property
+    def n_particles(self) -> int:
+        return sum(1 for i in range(self.model.nbody) if self.model.body(i).name.startswith("p"))
+
+    def _task_reset(self) -> None:
+        d = self.data
+        free = slice(len(self._init_qpos) - 7 * (self.n_particles + 1), None)
+        d.qpos[free] = self._init_qpos[free]
+        d.qvel[len(d.qvel) - 6 * (self.n_particles + 1) :] = 0.0
+        for _ in range(round(SETTLE_TIME / self.model.opt.timestep)):
+            mujoco.mj_step(self.model, d)
+
+    def particles_in_bowl(self) -> float:
+        rel = self.data.xpos[self._particles] - self.data.site_xpos[self._bowl_site]
+        inside = (np.linalg.norm(rel[:, :2], axis=1) < BOWL_XY) & (np.abs(rel[:, 2]) < BOWL_Z)
+        return float(inside.mean())
+
+    def particles_in_cup(self) -> float:
+        """Fraction still inside the cup (in the cup's frame: within its radius and height)."""
+        d = self.data
+        rel = (d.xpos[self._particles] - d.xpos[self._obj]) @ d.xmat[self._obj].reshape(3, 3)
+        inside = (np.linalg.norm(rel[:, :2], axis=1) < 0.035) & (rel[:, 2] > -0.005) & (rel[:, 2] < 0.075)
+        return float(inside.mean())
+
+    def cup_in_bowl(self) -> bool:
+        rel = self.data.xpos[self._obj] - self.data.xpos[self._bowl]
+        return bool(np.linalg.norm(rel[:2]) < CUP_IN_BOWL_XY and rel[2] < CUP_IN_BOWL_Z)
+
+    def _task_obs(self, obs_type: str) -> np.ndarray:
+        d = self.data
+        if obs_type == "fullCupPose":
+            q = d.xquat[self._obj]
+            return np.concatenate([d.xpos[self._obj], q if q[0] >= 0 else -q])
+        if obs_type == "emptyCupPose":
+            return np.concatenate([d.xpos[self._bowl], d.xquat[self._bowl]])
+        raise KeyError(obs_type)
+
+    def _success(self) -> bool:
+        return self.particles_in_bowl() >= SUCCESS_FRACTION and not self.cup_in_bowl()
+
+    def _dense_reward(self) -> float:
+        reach = np.linalg.norm(self.palm_pose()[0] - self.data.site_xpos[self._bar])
+        return float(
+            -reach
+            + 2.0 * self.particles_in_bowl()
+            - (1.0 - self.particles_in_cup() - self.particles_in_bowl())
+        )
+
+    def _task_info(self) -> dict[str, Any]:
+        return {
+            "particles_in_bowl": self.particles_in_bowl(),
+            "particles_in_cup": self.particles_in_cup(),
+            "cup_in_bowl": self.cup_in_bowl(),
+        }
+
+    def expert_state(self) -> dict[str, Any]:
+        d = self.data
+        return {
+            "bar_pos": d.site_xpos[self._bar].copy(),
+            "cup_pos": d.xpos[self._obj].copy(),
+            "cup_mat": d.xmat[self._obj].reshape(3, 3).copy(),
+            "bowl_pos": d.site_xpos[self._bowl_site].copy(),
+            "in_cup": self.particles_in_cup(),
+            "in_bowl": self.particles_in_bowl(),
+        }
