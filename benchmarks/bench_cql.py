@@ -12,8 +12,14 @@ float32 matmul rate of this machine, and the CPU use of every other process duri
     .venv/bin/python benchmarks/bench_cql.py                        # ours only
     .venv/bin/python benchmarks/bench_cql.py --others /tmp/bench-venv/bin/python   # + robomimic, d3rlpy
 
-robomimic and d3rlpy live in their own venv (d3rlpy pins gymnasium 1.0), never in .venv; see
-`benchmarks/README.md` for how that venv is made.
+robomimic and d3rlpy live in their own venv, never in .venv (d3rlpy pins gymnasium 1.0). That venv
+reads torch from .venv through a .pth file and gets the two libraries without their dependency pins:
+
+    python3.12 -m venv /tmp/bench-venv
+    echo "$PWD/.venv/lib/python3.12/site-packages" > /tmp/bench-venv/lib/python3.12/site-packages/zz_main.pth
+    /tmp/bench-venv/bin/pip install --no-deps robomimic==0.3.0 d3rlpy==2.8.1 gym==0.26.2 gym-notices six \
+        structlog colorama dataclasses-json marshmallow typing-inspect mypy-extensions scikit-learn scipy \
+        joblib threadpoolctl narwhals
 """
 
 from __future__ import annotations
@@ -22,6 +28,7 @@ import argparse
 import contextlib
 import json
 import os
+import statistics
 import subprocess
 import sys
 import time
@@ -244,6 +251,7 @@ def main() -> None:
         "--impl", choices=["ours", "robomimic", "d3rlpy"], default=None, help="run one, print JSON"
     )
     p.add_argument("--updates", type=int, default=10)
+    p.add_argument("--rounds", type=int, default=3)
     p.add_argument("--device", default="cpu")
     p.add_argument("--compile", action="store_true", help="torch.compile our update step")
     p.add_argument("--others", default=None, help="python of a venv with robomimic 0.3.0 and d3rlpy 2.8.1")
@@ -253,47 +261,59 @@ def main() -> None:
         return
 
     flops = cql_update_flops()
-    rate = matmul_gflops()
-    print(
-        f"one CQL update at the minimal count: {flops / 1e9:.1f} GFLOP; float32 matmul here: {rate:.1f} GFLOP/s "
-        f"-> floor {rate * 1e9 / flops:.2f} updates/s"
-    )
-    results = []
     jobs = [(sys.executable, "ours", [])]
     if args.compile:
         jobs.append((sys.executable, "ours", ["--compile"]))
     if args.others:
         jobs += [(args.others, "robomimic", []), (args.others, "d3rlpy", [])]
     here = Path(__file__).resolve()
-    for python, impl, extra in jobs:  # back to back, each in a fresh process
-        out = subprocess.run(
-            [
-                python,
-                str(here),
-                "--impl",
-                impl,
-                "--updates",
-                str(args.updates),
-                "--device",
-                args.device,
-                *extra,
-            ],
-            capture_output=True,
-            text=True,
-            check=False,
-            env={**os.environ, "PYTHONPATH": str(here.parent.parent)},
-        )
-        if out.returncode != 0:
-            print(f"{impl}: failed\n{out.stderr[-2000:]}")
-            continue
-        results.append(json.loads(out.stdout.strip().splitlines()[-1]))
-    base = {r["impl"]: r["updates_per_s"] for r in results}
+    runs: dict[str, list[dict]] = {}
+    rates = []
+    # Rounds of back-to-back runs, each implementation in a fresh process; medians over rounds, because
+    # this shared machine's speed drifts between minutes even when no process of ours competes.
+    for rnd in range(args.rounds):
+        rates.append(matmul_gflops())
+        for python, impl, extra in jobs:
+            out = subprocess.run(
+                [
+                    python,
+                    str(here),
+                    "--impl",
+                    impl,
+                    "--updates",
+                    str(args.updates),
+                    "--device",
+                    args.device,
+                    *extra,
+                ],
+                capture_output=True,
+                text=True,
+                check=False,
+                env={**os.environ, "PYTHONPATH": str(here.parent.parent)},
+            )
+            if out.returncode != 0:
+                print(f"{impl}: failed\n{out.stderr[-2000:]}")
+                continue
+            r = json.loads(out.stdout.strip().splitlines()[-1])
+            runs.setdefault(r["impl"], []).append(r)
+            print(
+                f"round {rnd + 1}: {r['impl']:<22} {r['updates_per_s']:6.2f} updates/s "
+                f"(other processes {r['other_cpu_pct']:.0f}% CPU; matmul {rates[-1]:.0f} GFLOP/s)",
+                flush=True,
+            )
+    rate = statistics.median(rates)
+    print(
+        f"\none CQL update at the minimal count: {flops / 1e9:.1f} GFLOP; float32 matmul here: {rate:.1f} GFLOP/s "
+        f"(median of {len(rates)}; range {min(rates):.0f}-{max(rates):.0f}) -> floor {rate * 1e9 / flops:.2f} updates/s"
+    )
     print(f"{'implementation':<24}{'updates/s':>10}{'GFLOP/s':>9}{'of matmul':>10}{'other CPU %':>12}")
-    for r in results:
-        g = r["updates_per_s"] * flops / 1e9
-        print(
-            f"{r['impl']:<24}{r['updates_per_s']:>10.2f}{g:>9.1f}{g / rate:>10.0%}{r['other_cpu_pct']:>12.0f}"
-        )
+    base = {}
+    for name, rs in runs.items():
+        ups = statistics.median(r["updates_per_s"] for r in rs)
+        base[name] = ups
+        g = ups * flops / 1e9
+        other = max(r["other_cpu_pct"] for r in rs)
+        print(f"{name:<24}{ups:>10.2f}{g:>9.1f}{g / rate:>10.0%}{other:>12.0f}")
     ours = base.get("ours")
     for other in ("d3rlpy", "robomimic"):
         if ours and other in base:
