@@ -6,7 +6,8 @@
   reaction latency (acts on the state of `latency_steps` ago), temporally correlated noise (an
   Ornstein-Uhlenbeck process), pauses and hesitations, a per-demo speed profile (overall speed
   drawn per demo, ramping up at the start) and overshoot with correction (the hand is aimed past
-  where it is, then the error is corrected over a few steps). Its actions depend on more than
+  where it is, then the error is corrected over a few steps). Optionally (`holding_curl`, used on
+  LiftObject) pauses and the slow speed profile end once the fingers have closed on the object. Its actions depend on more than
   the current state, as in the thesis' VR teleoperation data.
 """
 
@@ -54,10 +55,14 @@ class HumanDemonstrator:
     gains: tuple[float, float, float] = (0.6, 0.6, 0.6)
     noise_std: float = 0.12  # stationary std of the correlated (Ornstein-Uhlenbeck) action noise
     noise_correlation: float = 0.85  # per-step autocorrelation of that noise
+    finger_noise_scale: float = 1.0  # noise on the 5 finger actions relative to the 6 arm actions
     pause_prob: float = 0.04  # chance per step to start a pause (hesitation, zero action)
     pause_steps: tuple[int, int] = (2, 6)  # pause length range, inclusive
     speed_range: tuple[float, float] = (0.45, 0.8)  # per-demo cap on the arm action magnitude
     ramp_steps: int = 6  # the speed ramps up linearly over the first steps of a demo
+    # rad of mean finger bend above which the hand counts as holding (then no pauses, full speed);
+    # the default, beyond the finger range, never triggers
+    holding_curl: float = 10.0
     overshoot_prob: float = 0.05  # chance per moving step to overshoot
     overshoot_dist: float = 0.03  # m past the current motion direction
     correction_decay: float = 0.6  # per-step decay of the overshoot error while correcting
@@ -102,10 +107,14 @@ class HumanDemonstrator:
         return a
 
     def _decide(self, seen: State) -> np.ndarray:
-        if self._pause_left > 0:
+        # pauses and the slow speed profile belong to reaching with a free hand; once the fingers
+        # have closed on something (mean bend above `holding_curl`) the proxy moves on briskly
+        holding = float(np.mean(seen["fingers"][2:])) > self.holding_curl
+        if self._pause_left > 0 and not holding:
             self._pause_left -= 1
             return np.zeros(11)
-        if self._t > self.latency_steps and self.rng.random() < self.pause_prob:
+        self._pause_left = 0
+        if not holding and self._t > self.latency_steps and self.rng.random() < self.pause_prob:
             self._pause_left = int(self.rng.integers(self.pause_steps[0], self.pause_steps[1] + 1)) - 1
             return np.zeros(11)
         # overshoot: the expert believes the hand is behind where it is, drives past, then corrects
@@ -119,11 +128,12 @@ class HumanDemonstrator:
             self._bias = self._bias * self.correction_decay
             if np.linalg.norm(self._bias) < 1e-3:
                 self._bias = np.zeros(3)
-        speed = self._speed * min(1.0, self._t / max(self.ramp_steps, 1))
+        speed = 1.0 if holding else self._speed * min(1.0, self._t / max(self.ramp_steps, 1))
         a[:6] = np.clip(a[:6], -speed, speed)  # the demo's speed caps how fast the hand moves
         rho = self.noise_correlation
         self._noise = rho * self._noise + self.noise_std * np.sqrt(1 - rho**2) * self.rng.normal(size=11)
-        return np.clip(a + self._noise, -1.0, 1.0)
+        scale = np.r_[np.ones(6), np.full(5, self.finger_noise_scale)]
+        return np.clip(a + scale * self._noise, -1.0, 1.0)
 
     def settings(self) -> dict[str, Any]:
         out = {k: v for k, v in asdict(self).items() if k not in ("task", "rng")}
@@ -133,11 +143,22 @@ class HumanDemonstrator:
 
 DEMONSTRATORS = {"machine": MachineDemonstrator, "human": HumanDemonstrator}
 
-# Per-task trait defaults that differ from the dataclass defaults. CuedDrawer is a timed 40-step
-# diagnostic: there the proxy is a practiced operator (shorter latency, faster, fewer pauses).
+# Per-task trait defaults that differ from the dataclass defaults.
+# - CuedDrawer is a timed 40-step diagnostic: a practiced operator (shorter latency, faster, fewer
+#   pauses).
+# - LiftObject: this hand's cage grasp of the lemon only holds while the fingers keep closing and
+#   the hand keeps rising, and latency or noise on the fingers spoils it: no latency, weak arm-only
+#   noise, and pauses and slow reaching end once the fingers have closed (`holding_curl`).
 TASK_DEFAULTS: dict[str, dict[str, dict[str, Any]]] = {
+    "machine": {"LiftObject-v0": {"noise_std": 0.01}},  # the lemon grasp is as sensitive to noise
     "human": {
         "CuedDrawer-v0": {"latency_steps": 1, "speed_range": (0.7, 1.0), "pause_prob": 0.02},
+        "LiftObject-v0": {
+            "latency_steps": 0,
+            "noise_std": 0.02,
+            "finger_noise_scale": 0.0,
+            "holding_curl": 0.8,
+        },
     },
 }
 
