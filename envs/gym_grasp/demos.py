@@ -68,7 +68,7 @@ def rollout(env: Any, demonstrator: Any, seed: int) -> Episode:
             return ep
 
 
-def env_args(task: str, seed: int, demonstrator: Any) -> dict[str, Any]:
+def env_args(task: str, seed: int, demonstrator_settings: dict[str, Any]) -> dict[str, Any]:
     spec = gym_grasp.TASKS[task]
     return {
         "env_name": task,
@@ -76,7 +76,7 @@ def env_args(task: str, seed: int, demonstrator: Any) -> dict[str, Any]:
         "env_kwargs": {"obs_types": list(spec.available_obs_types)},
         "task": task,
         "seed": seed,
-        "demonstrator": demonstrator.settings(),
+        "demonstrator": demonstrator_settings,
         "default_obs_types": list(spec.default_obs_types),
         "horizon": spec.horizon,
         "fps": round(1.0 / CONTROL_DT),
@@ -143,7 +143,7 @@ def record_demos(
         raise RuntimeError(
             f"{demonstrator} demonstrator had no successful episode in {attempts} attempts on {task}"
         )
-    write_demos(Path(out), kept, env_args(task, seed, demo))
+    write_demos(Path(out), kept, env_args(task, seed, demo.settings()))
     lengths = np.array([len(ep) for ep in kept])
     return {
         "task": task,
