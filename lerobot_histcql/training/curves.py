@@ -33,8 +33,10 @@ def plot_learning_curve(log: MetricsLog, path: Path, title: str = "") -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    # An actor-critic's summed loss mixes -Q into it and is no progress signal: show its TD part instead.
+    actor_critic = bool(log.series("train/td_loss")[0])
     panels = [
-        ("loss", ["train/loss", "train/td_loss", "train/bc_loss", "val/loss"]),
+        ("loss", [*([] if actor_critic else ["train/loss"]), "train/td_loss", "train/bc_loss", "val/loss"]),
         ("CQL", ["train/cql_gap", "train/q_data", "train/q_policy"]),
         ("success", ["eval/success_rate", "eval/max_success_rate"]),
     ]
