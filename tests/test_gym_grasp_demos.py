@@ -145,7 +145,7 @@ def test_human_traits() -> None:
         make_demonstrator("robot", "OpenDrawer-v0")
 
 
-@pytest.mark.parametrize("task", ["OpenDoor-v0", "LiftObject-v0", "CuedDrawer-v0"])
+@pytest.mark.parametrize("task", ["OpenDoor-v0", "LiftObject-v0", "CuedDrawer-v0", "PourCup-v0"])
 @pytest.mark.parametrize("kind", ["machine", "human"])
 def test_other_tasks_record_and_convert(tmp_path, task: str, kind: str) -> None:
     out = tmp_path / f"{task}-{kind}.hdf5"
@@ -155,9 +155,3 @@ def test_other_tasks_record_and_convert(tmp_path, task: str, kind: str) -> None:
     spec = gym_grasp.TASKS[task]
     robot = [t for t in spec.default_obs_types if t in ("handPose", "handDofPos")]
     assert src.state_keys == robot and all(ep.success[-1] for ep in src.episodes)
-
-
-def test_pour_cup_has_no_demonstrator_yet(tmp_path) -> None:
-    with pytest.raises(ValueError, match="no scripted expert"):
-        record_demos("PourCup-v0", "machine", 1, seed=0, out=tmp_path / "p.hdf5", progress=False)
-    assert not (tmp_path / "p.hdf5").exists()

@@ -268,6 +268,20 @@ def test_pour_cup_success_rule() -> None:
     assert not info["is_success"] and not terminated and reward == -1.0
 
 
+def test_pour_cup_scripted_pour_and_an_early_stop() -> None:
+    env = gym_grasp.make_raw("PourCup-v0")
+    env.reset(seed=3)
+    _, reward, terminated, _, info = run_expert(env, "PourCup-v0")
+    assert terminated and info["is_success"] and reward == 0.0
+    assert info["particles_in_bowl"] >= 0.9 and not info["cup_in_bowl"]
+    # the same motion, stopped as soon as the cup starts to lean: nothing is poured
+    env.reset(seed=3)
+    _, _, terminated, truncated, info = run_expert(
+        env, "PourCup-v0", stop=lambda e: e.data.xmat[e._obj].reshape(3, 3)[2, 2] < 0.995
+    )
+    assert truncated and not info["is_success"] and info["particles_in_cup"] == 1.0
+
+
 def test_pour_cup_no_success_with_the_full_cup_in_the_bowl() -> None:
     env = gym_grasp.make_raw("PourCup-v0")
     env.reset(seed=0)

@@ -220,7 +220,57 @@ def _lift_object(s: State) -> np.ndarray:
     return a
 
 
+PALM_DOWN = np.array([0.7071067811865476, 0.0, 0.7071067811865476, 0.0])  # fingers +x, palm -z
+# the hooked bar in the palm frame (x out of the palm, z along the fingers): under the palm, inside
+# the curled fingers
+BAR_IN_HAND = np.array([0.028, 0.0, 0.028])
+CUP_PRECURL = 0.8  # rad: the fingers come down in front of the bar, then sweep under it
+POUR_PULL = 0.1  # m the target leads the hand while tipping the cup over toward the bowl
+POUR_SPEED = 0.3  # action cap while tipping: a slow pour keeps the particles together
+POUR_TIP = 0.15  # the cup's axis z component below which it has tipped over: let it pour
+
+
+def _pour_cup(s: State) -> np.ndarray:
+    """Hook the cup's bar handle from above, then pull it back over the bowl: the cup tips over
+    its back edge and the particles pour out of its mouth into the bowl, its base stays outside."""
+    a = np.zeros(11)
+    pos, fingers = s["palm_pos"], s["fingers"]
+    bar, bowl, cup_up = s["bar_pos"], s["bowl_pos"], s["cup_mat"][:, 2]
+    grasp = bar + np.array([-BAR_IN_HAND[2], 0.0, BAR_IN_HAND[0]])
+    curl = float(np.min(fingers[2:]))
+    hook = np.array([0.0, 0.0, CUP_PRECURL, CUP_PRECURL, CUP_PRECURL])
+    close = np.array([0.0, 0.0, 1.0, 1.0, 1.0])
+    rel = pos - grasp
+    dxy = float(np.linalg.norm(rel[:2]))
+    tilted = cup_up[2] < 0.95
+    hooked = curl > 1.4 and np.linalg.norm(rel) < 0.03
+    if cup_up[2] < POUR_TIP or s["in_cup"] < 0.5:
+        # tipped over the bowl's rim: hold still while the particles run out
+        a[6:] = close
+        return a
+    if hooked or (tilted and curl > 1.3):
+        # tip it over toward the bowl: pull back, and down once it leans, following its arc
+        target = pos + np.array([-POUR_PULL, 0.0, -POUR_PULL * max(0.0, 1.0 - cup_up[2]) * 2.0])
+        target[2] = max(target[2], bowl[2] + 0.06)
+        _move(a, s, target)
+        a[:3] = np.clip(a[:3], -POUR_SPEED, POUR_SPEED)
+        a[6:] = close
+    elif dxy < 0.012 and abs(rel[2]) < 0.012:
+        _move(a, s, grasp)
+        a[6:] = close
+    elif (dxy < 0.01 and abs(curl - CUP_PRECURL) < 0.15) or (rel[2] < APPROACH_HEIGHT - 0.02 and dxy < 0.015):
+        _move(a, s, grasp)
+        a[:3] = np.clip(a[:3], -0.6, 0.6)
+        _fingers_to(a, s, hook)
+    else:
+        _move(a, s, grasp + np.array([0.0, 0.0, APPROACH_HEIGHT]))
+        _fingers_to(a, s, hook)
+    _orient(a, s, PALM_DOWN)
+    return a
+
+
 EXPERTS: dict[str, Callable[[State], np.ndarray]] = {
+    "PourCup-v0": _pour_cup,
     "LiftObject-v0": _lift_object,
     "OpenDoor-v0": _open_door,
     "OpenDrawer-v0": _open_drawer,

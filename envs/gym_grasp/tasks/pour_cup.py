@@ -1,4 +1,12 @@
-"""PourCup-v0: pour the particles from the full cup into the bowl (the "empty cup")."""
+"""PourCup-v0: pour the particles from the full cup into the bowl (the "empty cup").
+
+The cup (with a bar handle across its top, which this hand hooks like the drawer's bar) stands
+behind the bowl as seen from the robot. The scripted expert pours by tipping the cup over its back
+edge toward the bowl, so that the particles run out of its mouth into the bowl while its base
+stays outside; carrying the full cup in the air and turning it tended to lose the handle with
+this hand. Success: >= 90% of the particles within 5 cm (xy) and 2 cm (z) of the bowl's floor,
+never while the cup's base sits inside the bowl.
+"""
 
 from __future__ import annotations
 
@@ -13,7 +21,7 @@ from gym_grasp.base import GraspEnv
 SUCCESS_FRACTION = 0.9  # of the particles in the bowl, thesis 2.1.1
 BOWL_XY = 0.05  # m: a particle is in the bowl within this horizontal distance of its centre
 BOWL_Z = 0.02  # m: ... and this height above or below its floor (REFERENCE.md section 3)
-CUP_IN_BOWL_XY = 0.08  # m: the cup counts as sitting in the bowl this close to it, horizontally
+CUP_IN_BOWL_XY = 0.052  # m: the cup sits in the bowl when its base centre is inside the bowl...
 CUP_IN_BOWL_Z = 0.05  # m: ... with its base this low
 SETTLE_TIME = 0.3  # s the particles get to settle in the cup at reset
 
@@ -26,10 +34,7 @@ class PourCupEnv(GraspEnv):
     task_obs_types = TASKS["PourCup-v0"].task_obs_types
     default_obs_types = TASKS["PourCup-v0"].default_obs_types
     object_body = "cup"
-    default_hand_pos = (0.5, 0.06, 0.25)
-    # pitched 0.5 rad about world y (fingers down): the +-pi/2 workspace then allows pouring (pitching
-    # the fingers down) 2 rad past upright
-    default_hand_quat = (0.5102, 0.0, 0.8601, 0.0)
+    default_hand_pos = (0.52, 0.0, 0.25)  # palm down, fingers toward the cup
     default_fingers = (0.0, 0.0, 0.6, 0.6, 0.6)
 
     def __init__(self, **kwargs: Any) -> None:
