@@ -16,7 +16,7 @@ from pathlib import Path
 
 import h5py
 import numpy as np
-from gym_grasp.obs_spec import OBS_SIZES
+from gym_grasp.obs_spec import OBS_SIZES, ROBOT_OBS_TYPES
 
 ROBOMIMIC_LOW_DIM = {
     "robot0_eef_pos": 3,
@@ -32,18 +32,8 @@ ROBOMIMIC_LOW_DIM = {
     "object": 10,
 }
 
-# Every type a gym-grasp OpenDrawer demo records.
-TELEOP_OBS_TYPES = (
-    "handPose",
-    "handDofPos",
-    "jointPos",
-    "jointVel",
-    "fingertipPos",
-    "fingertipContactForces",
-    "previousAction",
-    "handlePos",
-    "drawerOpening",
-)
+# Every type a gym-grasp OpenDrawer demo records: all robot types and the drawer's.
+TELEOP_OBS_TYPES = (*ROBOT_OBS_TYPES, "handlePos", "drawerOpening")
 TELEOP_DEFAULT_OBS_TYPES = ["handPose", "handDofPos", "drawerOpening"]
 
 
