@@ -149,8 +149,10 @@ DEMONSTRATORS = {"machine": MachineDemonstrator, "human": HumanDemonstrator}
 # - LiftObject: this hand's cage grasp of the lemon only holds while the fingers keep closing and
 #   the hand keeps rising, and latency or noise on the fingers spoils it: no latency, weak arm-only
 #   noise, and pauses and slow reaching end once the fingers have closed (`holding_curl`).
+# - PourCup: noise on the arm only (finger noise unhooks the handle), brisk once it is hooked.
 TASK_DEFAULTS: dict[str, dict[str, dict[str, Any]]] = {
-    "machine": {"LiftObject-v0": {"noise_std": 0.01}},  # the lemon grasp is as sensitive to noise
+    # the lemon grasp and the cup tipping are sensitive to action noise
+    "machine": {"LiftObject-v0": {"noise_std": 0.01}, "PourCup-v0": {"noise_std": 0.01}},
     "human": {
         "CuedDrawer-v0": {"latency_steps": 1, "speed_range": (0.7, 1.0), "pause_prob": 0.02},
         "LiftObject-v0": {
