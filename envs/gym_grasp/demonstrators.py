@@ -29,6 +29,8 @@ class MachineDemonstrator:
 
     task: str
     noise_std: float = 0.05
+    gains: tuple[float, float, float] | None = None  # expert gains; None: the experts' defaults
+    max_arm_action: float = 1.0  # cap on the 6 arm actions (a steadier, slower hand where needed)
     rng: np.random.Generator = field(default_factory=np.random.default_rng, repr=False)
 
     kind = "machine"
@@ -37,12 +39,21 @@ class MachineDemonstrator:
         self.rng = rng
 
     def act(self, env: GraspEnv) -> np.ndarray:
-        a = expert_action(self.task, task_state(env))
+        state = task_state(env)
+        if self.gains is not None:
+            state["gains"] = self.gains
+        a = expert_action(self.task, state)
+        a[:6] = np.clip(a[:6], -self.max_arm_action, self.max_arm_action)
         a = a + self.rng.normal(0.0, self.noise_std, size=a.shape)
         return np.clip(a, -1.0, 1.0)
 
     def settings(self) -> dict[str, Any]:
-        return {"kind": self.kind, "noise_std": self.noise_std}
+        return {
+            "kind": self.kind,
+            "noise_std": self.noise_std,
+            "gains": self.gains,
+            "max_arm_action": self.max_arm_action,
+        }
 
 
 @dataclass
@@ -149,10 +160,14 @@ DEMONSTRATORS = {"machine": MachineDemonstrator, "human": HumanDemonstrator}
 # - LiftObject: this hand's cage grasp of the lemon only holds while the fingers keep closing and
 #   the hand keeps rising, and latency or noise on the fingers spoils it: no latency, weak arm-only
 #   noise, and pauses and slow reaching end once the fingers have closed (`holding_curl`).
-# - PourCup: noise on the arm only (finger noise unhooks the handle), brisk once it is hooked.
+# - PourCup: weaker noise, on the arm only (finger noise unhooks the handle), fewer overshoots and
+#   a quicker hand, brisk once the handle is hooked.
 TASK_DEFAULTS: dict[str, dict[str, dict[str, Any]]] = {
     # the lemon grasp and the cup tipping are sensitive to action noise
-    "machine": {"LiftObject-v0": {"noise_std": 0.01}, "PourCup-v0": {"noise_std": 0.01}},
+    "machine": {
+        "LiftObject-v0": {"noise_std": 0.01, "gains": (0.6, 0.6, 0.6)},
+        "PourCup-v0": {"noise_std": 0.01},
+    },
     "human": {
         "CuedDrawer-v0": {"latency_steps": 1, "speed_range": (0.7, 1.0), "pause_prob": 0.02},
         "LiftObject-v0": {
@@ -160,6 +175,13 @@ TASK_DEFAULTS: dict[str, dict[str, dict[str, Any]]] = {
             "noise_std": 0.02,
             "finger_noise_scale": 0.0,
             "holding_curl": 0.8,
+        },
+        "PourCup-v0": {
+            "noise_std": 0.03,
+            "finger_noise_scale": 0.0,
+            "holding_curl": 1.3,
+            "overshoot_prob": 0.02,
+            "speed_range": (0.7, 1.0),
         },
     },
 }
