@@ -35,6 +35,11 @@ class TaskSpec(NamedTuple):
 
 
 _HAND = ("handPose", "handDofPos")
+# Horizons from thesis Table 6.4 (mean +- std demo length, machine / human): OpenDrawer 11 / 47+-17,
+# OpenDoor 73+-62 / 73+-15, PourCup 35+-50 / 102+-22, LiftObject 19 / 91+-32. Each horizon leaves
+# room for the slowest human demos (about mean + 3 std, rounded up) and for this project's human
+# proxy, whose longest successful demos reach about 100 (drawer), 190 (door, lifting) and 200
+# (pouring) steps. CuedDrawer is a diagnostic: 5 cue steps plus about 20 to open a drawer.
 TASKS: dict[str, TaskSpec] = {
     "OpenDrawer-v0": TaskSpec(
         "gym_grasp.tasks.open_drawer:OpenDrawerEnv",
