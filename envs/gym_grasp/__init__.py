@@ -37,8 +37,8 @@ class TaskSpec(NamedTuple):
 _HAND = ("handPose", "handDofPos")
 # Horizons from thesis Table 6.4 (mean +- std demo length, machine / human): OpenDrawer 11 / 47+-17,
 # OpenDoor 73+-62 / 73+-15, PourCup 35+-50 / 102+-22, LiftObject 19 / 91+-32. Each horizon leaves
-# room for the slowest human demos (about mean + 3 std, rounded up) and for this project's human
-# proxy, whose longest successful demos reach about 100 (drawer), 190 (door, lifting) and 200
+# room for the slowest human demos (at least mean + 3 std) and for this project's human proxy, whose
+# successful demos reach about 90 (drawer), 250 (door; 200 cut off one in ten), 180 (lemon) and 130
 # (pouring) steps. CuedDrawer is a diagnostic: 5 cue steps plus about 20 to open a drawer.
 TASKS: dict[str, TaskSpec] = {
     "OpenDrawer-v0": TaskSpec(
@@ -48,7 +48,7 @@ TASKS: dict[str, TaskSpec] = {
         _HAND + ("drawerOpening",),
     ),
     "OpenDoor-v0": TaskSpec(
-        "gym_grasp.tasks.open_door:OpenDoorEnv", 200, ("handlePos", "handlePose"), _HAND + ("handlePose",)
+        "gym_grasp.tasks.open_door:OpenDoorEnv", 250, ("handlePos", "handlePose"), _HAND + ("handlePose",)
     ),
     "LiftObject-v0": TaskSpec(
         "gym_grasp.tasks.lift_object:LiftObjectEnv", 200, (), _HAND + ("objectPos", "objectRot")
