@@ -1,4 +1,9 @@
-"""LiftObject-v0: lift a lemon, dropped at a random position, 10 cm above its resting height."""
+"""LiftObject-v0: lift a lemon, dropped at a random position, 10 cm above its resting height.
+
+Known limit: the scripted expert's cage grasp (fingers curling the lemon against the opposed
+thumb) holds only while the fingers keep closing and the hand keeps rising; held still, the lemon
+slips out within about a second. Success is reached during the lift, which ends the episode.
+"""
 
 from __future__ import annotations
 
