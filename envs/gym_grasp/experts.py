@@ -228,6 +228,7 @@ CUP_PRECURL = 0.8  # rad: the fingers come down in front of the bar, then sweep 
 POUR_PULL = 0.1  # m the target leads the hand while tipping the cup over toward the bowl
 POUR_SPEED = 0.3  # action cap while tipping: a slow pour keeps the particles together
 POUR_TIP = 0.15  # the cup's axis z component below which it has tipped over: let it pour
+POUR_MOUTH_DOWN = 0.0  # ... and below which its mouth points down, so a full cup pours
 
 
 def _pour_cup(s: State) -> np.ndarray:
@@ -243,19 +244,31 @@ def _pour_cup(s: State) -> np.ndarray:
     rel = pos - grasp
     dxy = float(np.linalg.norm(rel[:2]))
     tilted = cup_up[2] < 0.95
-    hooked = curl > 1.4 and np.linalg.norm(rel) < 0.03
-    if cup_up[2] < POUR_TIP or s["in_cup"] < 0.5:
+    dist = float(np.linalg.norm(rel))
+    hooked = curl > 1.4 and dist < 0.03
+    # Closing the fingers round the bar pulls the cup toward the palm, so the bar (and the grasp
+    # pose) moves, and the load bends the fingers open a little. The phases below are therefore
+    # kept by loose conditions once the fingers have begun to close near the bar (or the cup
+    # leans): tight ones flipped the expert back into its approach branches, which opened the
+    # fingers or yanked the leaning cup upward, and the cup fell on its side outside the bowl.
+    closing = curl > CUP_PRECURL + 0.2 and dist < 0.04
+    # a cup held level on the bowl's rim (axis just above horizontal) keeps its particles: only
+    # once its mouth points down, or it has emptied, does the hand hold still
+    poured = (cup_up[2] < POUR_TIP and (cup_up[2] < POUR_MOUTH_DOWN or s["in_cup"] < 0.9)) or s[
+        "in_cup"
+    ] < 0.5
+    if poured:
         # tipped over the bowl's rim: hold still while the particles run out
         a[6:] = close
         return a
-    if hooked or (tilted and curl > 1.3):
+    if hooked or (tilted and (curl > 1.3 or dist < 0.05)):
         # tip it over toward the bowl: pull back, and down once it leans, following its arc
         target = pos + np.array([-POUR_PULL, 0.0, -POUR_PULL * max(0.0, 1.0 - cup_up[2]) * 2.0])
         target[2] = max(target[2], bowl[2] + 0.06)
         _move(a, s, target)
         a[:3] = np.clip(a[:3], -POUR_SPEED, POUR_SPEED)
         a[6:] = close
-    elif dxy < 0.012 and abs(rel[2]) < 0.012:
+    elif (dxy < 0.012 and abs(rel[2]) < 0.012) or closing:
         _move(a, s, grasp)
         a[6:] = close
     elif (dxy < 0.01 and abs(curl - CUP_PRECURL) < 0.15) or (rel[2] < APPROACH_HEIGHT - 0.02 and dxy < 0.015):
