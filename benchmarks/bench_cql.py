@@ -11,6 +11,7 @@ float32 matmul rate of this machine, and the CPU use of every other process duri
 
     .venv/bin/python benchmarks/bench_cql.py                        # ours only
     .venv/bin/python benchmarks/bench_cql.py --others /tmp/bench-venv/bin/python   # + robomimic, d3rlpy
+    .venv/bin/python benchmarks/bench_cql.py --device cuda --updates 200           # on a GPU
 
 robomimic and d3rlpy live in their own venv, never in .venv (d3rlpy pins gymnasium 1.0). That venv
 reads torch from .venv through a .pth file and gets the two libraries without their dependency pins:
@@ -225,7 +226,8 @@ def make_d3rlpy(device: str):
 # ---- driver -------------------------------------------------------------------------------------------
 
 
-def run_one(impl: str, updates: int, device: str, compile_: bool) -> dict:
+def worker(impl: str, device: str, compile_: bool) -> None:
+    """Build one implementation, then time blocks of updates on request (stdin: a count per line)."""
     import torch
 
     torch.manual_seed(0)
@@ -237,35 +239,45 @@ def run_one(impl: str, updates: int, device: str, compile_: bool) -> dict:
     for _ in range(3):  # warm-up (allocator, compile)
         step()
     sync()
-    res: dict = {
-        "impl": impl + (" (torch.compile)" if compile_ else ""),
-        "updates": updates,
-        "threads": torch.get_num_threads(),
-        "torch": torch.__version__,
-    }
-    with timed_block(res):
-        for _ in range(updates):
-            step()
-        sync()
-    res["updates_per_s"] = updates / res["wall_s"]
-    return res
+    name = impl + (" (torch.compile)" if compile_ else "")
+    print(json.dumps({"ready": name, "threads": torch.get_num_threads()}), flush=True)
+    for line in sys.stdin:
+        n = int(line)
+        res: dict = {"impl": name, "updates": n}
+        with timed_block(res):
+            for _ in range(n):
+                step()
+            sync()
+        res["updates_per_s"] = n / res["wall_s"]
+        print(json.dumps(res), flush=True)
+
+
+def _read_json(proc: subprocess.Popen) -> dict:
+    """The worker's next JSON line (libraries print their own banners on stdout too)."""
+    for line in proc.stdout:
+        if line.startswith("{"):
+            return json.loads(line)
+    raise RuntimeError(f"worker {proc.args} ended without an answer (exit {proc.wait()})")
 
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--worker", choices=["ours", "robomimic", "d3rlpy"], default=None, help=argparse.SUPPRESS)
+    p.add_argument("--updates", type=int, default=3, help="updates per timed block")
     p.add_argument(
-        "--impl", choices=["ours", "robomimic", "d3rlpy"], default=None, help="run one, print JSON"
+        "--rounds", type=int, default=6, help="rounds; each times one block of every implementation"
     )
-    p.add_argument("--updates", type=int, default=10)
-    p.add_argument("--rounds", type=int, default=3)
     p.add_argument("--device", default="cpu")
-    p.add_argument("--compile", action="store_true", help="torch.compile our update step")
+    p.add_argument("--max-other-cpu", type=float, default=10.0, help="drop blocks with more other load (%%)")
+    p.add_argument("--compile", action="store_true", help="also torch.compile our update step")
     p.add_argument("--others", default=None, help="python of a venv with robomimic 0.3.0 and d3rlpy 2.8.1")
     args = p.parse_args()
-    if args.impl is not None:
-        print(json.dumps(run_one(args.impl, args.updates, args.device, args.compile)))
+    if args.worker is not None:
+        worker(args.worker, args.device, args.compile)
         return
 
+    # The driver's own matmul probe must not leave OpenMP threads spinning into a worker's block.
+    os.environ["OMP_WAIT_POLICY"] = "PASSIVE"
     flops = cql_update_flops()
     jobs = [(sys.executable, "ours", [])]
     if args.compile:
@@ -273,57 +285,77 @@ def main() -> None:
     if args.others:
         jobs += [(args.others, "robomimic", []), (args.others, "d3rlpy", [])]
     here = Path(__file__).resolve()
-    runs: dict[str, list[dict]] = {}
+    # One persistent process per implementation, each waiting on its stdin while another runs. Blocks
+    # are interleaved round by round, so a drift in this shared machine's speed (it changes by 2x
+    # within minutes) hits every implementation alike; the per-round ratios are paired comparisons.
+    workers = []
+    for python, impl, extra in jobs:
+        proc = subprocess.Popen(
+            [python, str(here), "--worker", impl, "--device", args.device, *extra],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.DEVNULL,
+            text=True,
+            env={
+                **{k: v for k, v in os.environ.items() if k != "OMP_WAIT_POLICY"},
+                "PYTHONPATH": str(here.parent.parent),
+            },
+        )
+        ready = _read_json(proc)
+        workers.append((ready["ready"], proc))
+    runs: dict[str, list[dict]] = {name: [] for name, _ in workers}
     rates = []
-    # Rounds of back-to-back runs, each implementation in a fresh process; medians over rounds, because
-    # this shared machine's speed drifts between minutes even when no process of ours competes.
-    for rnd in range(args.rounds):
-        rates.append(matmul_gflops())
-        for python, impl, extra in jobs:
-            out = subprocess.run(
-                [
-                    python,
-                    str(here),
-                    "--impl",
-                    impl,
-                    "--updates",
-                    str(args.updates),
-                    "--device",
-                    args.device,
-                    *extra,
-                ],
-                capture_output=True,
-                text=True,
-                check=False,
-                env={**os.environ, "PYTHONPATH": str(here.parent.parent)},
-            )
-            if out.returncode != 0:
-                print(f"{impl}: failed\n{out.stderr[-2000:]}")
-                continue
-            r = json.loads(out.stdout.strip().splitlines()[-1])
-            runs.setdefault(r["impl"], []).append(r)
+    try:
+        for rnd in range(args.rounds):
+            rates.append(matmul_gflops(1.0))
+            for name, proc in workers:
+                time.sleep(1.0)  # let the previous process's OpenMP threads stop spinning
+                proc.stdin.write(f"{args.updates}\n")
+                proc.stdin.flush()
+                runs[name].append(_read_json(proc))
             print(
-                f"round {rnd + 1}: {r['impl']:<22} {r['updates_per_s']:6.2f} updates/s "
-                f"(other processes {r['other_cpu_pct']:.0f}% CPU; matmul {rates[-1]:.0f} GFLOP/s)",
+                f"round {rnd + 1}: matmul {rates[-1]:.0f} GFLOP/s; "
+                + "; ".join(
+                    f"{n} {rs[-1]['updates_per_s']:.2f}/s ({rs[-1]['other_cpu_pct']:.0f}% other CPU)"
+                    for n, rs in runs.items()
+                ),
                 flush=True,
             )
+    finally:
+        for _, proc in workers:
+            proc.stdin.close()
+            proc.wait(timeout=60)
+
     rate = statistics.median(rates)
     print(
-        f"\none CQL update at the minimal count: {flops / 1e9:.1f} GFLOP; float32 matmul here: {rate:.1f} GFLOP/s "
-        f"(median of {len(rates)}; range {min(rates):.0f}-{max(rates):.0f}) -> floor {rate * 1e9 / flops:.2f} updates/s"
+        f"\none CQL update at the minimal count: {flops / 1e9:.1f} GFLOP; float32 matmul here: "
+        f"{rate:.1f} GFLOP/s (median; range {min(rates):.0f}-{max(rates):.0f}) -> floor "
+        f"{rate * 1e9 / flops:.2f} updates/s"
     )
-    print(f"{'implementation':<24}{'updates/s':>10}{'GFLOP/s':>9}{'of matmul':>10}{'other CPU %':>12}")
-    base = {}
-    for name, rs in runs.items():
-        ups = statistics.median(r["updates_per_s"] for r in rs)
-        base[name] = ups
-        g = ups * flops / 1e9
-        other = max(r["other_cpu_pct"] for r in rs)
-        print(f"{name:<24}{ups:>10.2f}{g:>9.1f}{g / rate:>10.0%}{other:>12.0f}")
-    ours = base.get("ours")
+    # Blocks during which other processes used more than `--max-other-cpu` percent of a core are left out.
+    clean = {n: [r for r in rs if r["other_cpu_pct"] <= args.max_other_cpu] for n, rs in runs.items()}
+    print(f"{'implementation':<24}{'updates/s':>10}{'GFLOP/s':>9}{'of matmul':>10}{'clean blocks':>14}")
+    med = {}
+    for name, rs in clean.items():
+        if not rs:
+            print(f"{name:<24}{'-':>10}  (no block without other load)")
+            continue
+        med[name] = statistics.median(r["updates_per_s"] for r in rs)
+        g = med[name] * flops / 1e9
+        print(f"{name:<24}{med[name]:>10.2f}{g:>9.1f}{g / rate:>10.0%}{len(rs):>9d} of {len(runs[name])}")
     for other in ("d3rlpy", "robomimic"):
-        if ours and other in base:
-            print(f"ours / {other}: {ours / base[other]:.2f}x")
+        if "ours" in med and other in med:
+            paired = [
+                a["updates_per_s"] / b["updates_per_s"]
+                for a, b in zip(runs["ours"], runs[other], strict=True)
+                if max(a["other_cpu_pct"], b["other_cpu_pct"]) <= args.max_other_cpu
+            ]
+            extra = (
+                f"; per-round ratio median {statistics.median(paired):.2f}x over {len(paired)} clean rounds"
+                if paired
+                else ""
+            )
+            print(f"ours / {other}: {med['ours'] / med[other]:.2f}x (medians of clean blocks){extra}")
 
 
 if __name__ == "__main__":
