@@ -229,6 +229,8 @@ POUR_PULL = 0.1  # m the target leads the hand while tipping the cup over toward
 POUR_SPEED = 0.3  # action cap while tipping: a slow pour keeps the particles together
 POUR_TIP = 0.15  # the cup's axis z component below which it has tipped over: let it pour
 POUR_MOUTH_DOWN = 0.0  # ... and below which its mouth points down, so a full cup pours
+POUR_MOUTH_TOL = 0.015  # m: horizontal distance of the mouth from the bowl's centre left alone
+POUR_CENTRE_SPEED = 0.15  # action cap while drawing the mouth over the bowl's centre
 
 
 def _pour_cup(s: State) -> np.ndarray:
@@ -258,7 +260,14 @@ def _pour_cup(s: State) -> np.ndarray:
         "in_cup"
     ] < 0.5
     if poured:
-        # tipped over the bowl's rim: hold still while the particles run out
+        # tipped over the bowl's rim: let the particles run out, the mouth kept over the bowl's
+        # centre. Tipping alone leaves the mouth 3-6 cm beyond it, at the bowl's far edge, where
+        # a tenth or more of the particles miss; so the hand, holding its height, draws the
+        # hanging cup slowly until the mouth is over the centre
+        err = s["mouth_pos"][:2] - bowl[:2]
+        if np.linalg.norm(err) > POUR_MOUTH_TOL and dist < 0.05:  # only while it holds the cup
+            _move(a, s, np.array([pos[0] - err[0], pos[1] - err[1], pos[2]]))
+            a[:3] = np.clip(a[:3], -POUR_CENTRE_SPEED, POUR_CENTRE_SPEED)
         a[6:] = close
         return a
     if hooked or (tilted and (curl > 1.3 or dist < 0.05)):

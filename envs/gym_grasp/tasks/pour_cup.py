@@ -108,6 +108,7 @@ class PourCupEnv(GraspEnv):
             "bar_pos": d.site_xpos[self._bar].copy(),
             "cup_pos": d.xpos[self._obj].copy(),
             "cup_mat": d.xmat[self._obj].reshape(3, 3).copy(),
+            "mouth_pos": d.site_xpos[self._mouth].copy(),
             "bowl_pos": d.site_xpos[self._bowl_site].copy(),
             "in_cup": self.particles_in_cup(),
             "in_bowl": self.particles_in_bowl(),
