@@ -171,7 +171,11 @@ LIFT_PALM_ABOVE = 0.053
 LIFT_OFFSET = np.array([0.015, 0.025, 0.0])  # lemon centre - palm centre, in the yawed default frame
 LIFT_PRESHAPE = np.array([1.57, 0.0, 0.0, 0.0, 0.0])  # thumb opposed and straight, fingers open
 LIFT_TOL = (0.01, 0.15)  # xy (m) and yaw (rad) alignment over the lemon before coming down
-LIFT_DESCENT = 0.4  # action cap while coming down
+# action cap while coming down. Coming down nudges the lemon (about 3 cm, tilting it in about
+# half the episodes) before the fingers close; at 0.4 the nudge often carried it out of the grasp
+# tolerances before the palm got there (first grasps lifted 37/60), at 0.6 it does less often
+# (46/60), while faster still knocks it (0.5-0.8 all measured about equally well)
+LIFT_DESCENT = 0.6
 LIFT_CLOSE = np.array([0.0, 0.0, 1.0, 1.0, 1.0])  # fingers curl the lemon against the thumb
 
 
