@@ -230,3 +230,29 @@ def test_one_dimensional_features_keep_their_axis():
         "observation.environment_state"
     ].shape == (2, 1)
     assert RestoreFeatureDimsStep(**step.get_config()).feature_dims == step.feature_dims
+
+
+@pytest.mark.parametrize("policy_type", ["bc", "cql_ext"])
+def test_env_attached_names_are_checked_at_rollout(policy_type, dataset_root):
+    """Same sizes, other composition: the env's pre-processor attaches its names, the policy refuses."""
+    from lerobot.processor import PolicyProcessorPipeline
+
+    from lerobot_histcql.policies.common import AttachFeatureNamesStep
+
+    policy, pre, post, _ = _setup(policy_type, dataset_root)
+    frame = _frame(LeRobotDataset(REPO, root=dataset_root), 0)
+    same = {"observation.state": STATE_NAMES, "observation.environment_state": ENV_NAMES}
+    env_pre = PolicyProcessorPipeline(steps=[AttachFeatureNamesStep(same)])
+    policy.reset()
+    assert torch.isfinite(post(policy.select_action(pre(env_pre(dict(frame)))))).all()
+
+    other = {
+        "observation.state": STATE_NAMES,
+        "observation.environment_state": ["handlePos.x", "objectPos.y", "z"],
+    }
+    env_pre = PolicyProcessorPipeline(steps=[AttachFeatureNamesStep(other)])
+    policy.reset()
+    with pytest.raises(
+        FeatureMismatchError, match=r"environment_state' dimension 1 differs: .*'handlePos.y'.*'objectPos.y'"
+    ):
+        policy.select_action(pre(env_pre(dict(frame))))

@@ -133,8 +133,42 @@ def concat_observations(batch: dict[str, Tensor], keys: list[str]) -> Tensor:
     return torch.cat([batch[k] for k in keys], dim=-1)
 
 
-def check_observation_shapes(config: HistcqlConfig, batch: dict[str, Tensor]) -> None:
-    """Clear error when rollout observations do not match the features the policy was trained on."""
+# Observation entry an env's pre-processor may attach (see `AttachFeatureNamesStep`): the env's
+# per-dimension names, which the policies compare with their training data's before acting.
+FEATURE_NAMES_KEY = "observation.histcql_feature_names"
+
+
+@dataclass
+@ProcessorStepRegistry.register(name="histcql_attach_feature_names")
+class AttachFeatureNamesStep(ObservationProcessorStep):
+    """Env-side step: attach the env's per-dimension observation names to every observation.
+
+    An env config returns it from `get_env_processors()` (e.g. with its `feature_names`); the policies of
+    this package then refuse to act on an observation composed differently from their training data,
+    naming the first differing dimension, even where the sizes happen to agree.
+    """
+
+    feature_names: dict[str, list[str]] = field(default_factory=dict)
+
+    def observation(self, observation: dict[str, Any]) -> dict[str, Any]:
+        observation[FEATURE_NAMES_KEY] = self.feature_names
+        return observation
+
+    def get_config(self) -> dict[str, Any]:
+        return {"feature_names": {k: list(v) for k, v in self.feature_names.items()}}
+
+    def transform_features(self, features):
+        return features
+
+
+def check_observation_shapes(config: HistcqlConfig, batch: dict[str, Any]) -> None:
+    """Clear error when rollout observations do not match the features the policy was trained on.
+
+    With the env's dimension names attached (`AttachFeatureNamesStep`) the names are compared too.
+    """
+    env_names = batch.get(FEATURE_NAMES_KEY)
+    if isinstance(env_names, dict):
+        config.check_environment(env_names)
     for key in config.observation_keys:
         if key not in batch:
             raise FeatureMismatchError(
@@ -185,9 +219,12 @@ def metrics(info: dict[str, Tensor], as_floats: bool) -> dict[str, Any]:
 
 
 __all__ = [
+    "FEATURE_NAMES_KEY",
+    "AttachFeatureNamesStep",
     "FeatureMismatchError",
     "HistcqlConfig",
     "HistoryBuffer",
+    "RestoreFeatureDimsStep",
     "check_feature_names",
     "check_observation_shapes",
     "concat_observations",
