@@ -10,6 +10,7 @@ from lerobot.configs import PreTrainedConfig
 from lerobot.datasets.factory import resolve_delta_timestamps
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from lerobot.policies.factory import get_policy_class, make_policy, make_pre_post_processors
+from lerobot.processor import TransitionKey
 
 import lerobot_histcql.policies  # noqa: F401
 from lerobot_histcql.policies.common import FeatureMismatchError
@@ -216,19 +217,30 @@ def test_env_composition_mismatch_names_the_first_differing_dimension(dataset_ro
 
 
 def test_one_dimensional_features_keep_their_axis():
+    from lerobot.processor import create_transition
+
     from lerobot_histcql.policies.common import RestoreFeatureDimsStep
 
     step = RestoreFeatureDimsStep({"observation.environment_state": 1, "observation.state": 5})
-    out = step.observation(
-        {"observation.environment_state": torch.zeros(8), "observation.state": torch.zeros(8, 5)}
-    )
+
+    def run(obs, extras=None):
+        return step(create_transition(observation=obs, complementary_data=extras))[TransitionKey.OBSERVATION]
+
+    out = run({"observation.environment_state": torch.zeros(8), "observation.state": torch.zeros(8, 5)})
     assert out["observation.environment_state"].shape == (8, 1) and out["observation.state"].shape == (8, 5)
-    assert step.observation({"observation.environment_state": torch.zeros(8, 3)})[
-        "observation.environment_state"
-    ].shape == (8, 3, 1)
-    assert step.observation({"observation.environment_state": torch.zeros(2, 1)})[
+    # A window [B, T] of the scalar feature, recognised by its padding flags.
+    window = run(
+        {"observation.environment_state": torch.zeros(8, 3)},
+        {"observation.environment_state_is_pad": torch.zeros(8, 3, dtype=torch.bool)},
+    )
+    assert window["observation.environment_state"].shape == (8, 3, 1)
+    # Env observations keep their shape: [B, 1], and a wrong [B, 3] that the policy must then reject.
+    assert run({"observation.environment_state": torch.zeros(2, 1)})[
         "observation.environment_state"
     ].shape == (2, 1)
+    assert run({"observation.environment_state": torch.zeros(2, 3)})[
+        "observation.environment_state"
+    ].shape == (2, 3)
     assert RestoreFeatureDimsStep(**step.get_config()).feature_dims == step.feature_dims
 
 

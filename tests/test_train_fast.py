@@ -144,6 +144,17 @@ def test_fast_trainer_end_to_end(machine_dataset, tmp_path):
     info = json.loads((ev_out / "eval_info.json").read_text())
     assert 0.0 <= info["overall"]["pc_success"] <= 100.0 and info["overall"]["n_episodes"] == 2
 
+    # The same checkpoint on an env composed differently (handlePos instead of drawerOpening) fails clearly.
+    bad = subprocess.run(
+        [str(BIN / "lerobot-eval"), f"--policy.path={out / 'checkpoints' / 'best' / 'pretrained_model'}",
+         "--policy.device=cpu", f"--output_dir={tmp_path / 'eval_bad'}", *ENV,
+         "--env.obs_types=[handPose,handDofPos,handlePos]"],
+        cwd=tmp_path, env=_env(), capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert bad.returncode != 0
+    assert "FeatureMismatchError: 'observation.environment_state' has 3 dimensions" in bad.stderr
+    assert "trained on 1 (drawerOpening.0)" in bad.stderr
+
 
 @pytest.mark.slow
 def test_fast_trainer_resume(machine_dataset, tmp_path):

@@ -14,7 +14,7 @@ from typing import Any
 import torch
 from lerobot.configs import FeatureType, NormalizationMode, PreTrainedConfig
 from lerobot.optim import AdamConfig
-from lerobot.processor import ObservationProcessorStep, ProcessorStepRegistry
+from lerobot.processor import ObservationProcessorStep, ProcessorStepRegistry, TransitionKey
 from torch import Tensor
 
 LOW_DIM_TYPES = (FeatureType.STATE, FeatureType.ENV)
@@ -177,12 +177,15 @@ def check_observation_shapes(config: HistcqlConfig, batch: dict[str, Any]) -> No
         want = int(config.input_features[key].shape[-1])
         got = int(batch[key].shape[-1])
         if got != want:
-            names = config.input_feature_names.get(key)
-            first = f" (the first missing or extra dimension is #{min(want, got)}" + (
-                f", '{names[min(want, got)]}')" if names and min(want, got) < len(names) else ")"
+            names = config.input_feature_names.get(key) or []
+            first = min(want, got)
+            where = f"#{first}" + (
+                f" '{names[first]}'" if first < len(names) else " (one past the trained ones)"
             )
+            shown = ", ".join(names[:6]) + (", ..." if len(names) > 6 else "")
             raise FeatureMismatchError(
-                f"'{key}' has {got} dimensions at rollout but the policy was trained on {want}{first}"
+                f"'{key}' has {got} dimensions at rollout but the policy was trained on {want} "
+                f"({shown}); the first missing or extra dimension is {where}"
             )
 
 
@@ -252,16 +255,22 @@ class RestoreFeatureDimsStep(ObservationProcessorStep):
     """Give one-dimensional observation features their feature axis back.
 
     LeRobotDataset returns a feature of shape (1,) (e.g. `drawerOpening` alone as the environment state)
-    as a scalar, so a batch holds [B] or a window [B, T] instead of [B, 1] / [B, T, 1]; LeRobot's batch
-    step would then mistake [B] for one unbatched frame. Envs already hand [B, 1], which stays as it is.
+    as a scalar, so a batch holds [B] or a window [B, T] (shaped like its `<key>_is_pad` flags) instead of
+    [B, 1] / [B, T, 1]; LeRobot's batch step would then mistake [B] for one unbatched frame. Env
+    observations ([B, d]) are left alone, so a wrong size still fails the policy's shape check.
     """
 
     feature_dims: dict[str, int] = field(default_factory=dict)
 
     def observation(self, observation: dict[str, Any]) -> dict[str, Any]:
+        transition = getattr(self, "_current_transition", None) or {}
+        extras = transition.get(TransitionKey.COMPLEMENTARY_DATA) or {}
         for key, dim in self.feature_dims.items():
             x = observation.get(key)
-            if dim == 1 and isinstance(x, Tensor) and (x.dim() == 0 or x.shape[-1] != 1):
+            if dim != 1 or not isinstance(x, Tensor):
+                continue
+            pad = extras.get(f"{key}_is_pad")
+            if x.dim() <= 1 or (isinstance(pad, Tensor) and tuple(x.shape) == tuple(pad.shape)):
                 observation[key] = x.unsqueeze(-1)
         return observation
 
