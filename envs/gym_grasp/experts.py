@@ -170,6 +170,8 @@ def _open_door(s: State) -> np.ndarray:
 LIFT_PALM_ABOVE = 0.053
 LIFT_OFFSET = np.array([0.015, 0.025, 0.0])  # lemon centre - palm centre, in the yawed default frame
 LIFT_PRESHAPE = np.array([1.57, 0.0, 0.0, 0.0, 0.0])  # thumb opposed and straight, fingers open
+LIFT_HOVER = 0.06  # m above the grasp pose where the hand aligns before coming down
+LIFT_APPROACH_DOWN = 0.6  # cap on the downward action while approaching the hover pose
 LIFT_TOL = (0.01, 0.15)  # xy (m) and yaw (rad) alignment over the lemon before coming down
 # action cap while coming down. Coming down nudges the lemon (about 3 cm, tilting it in about
 # half the episodes) before the fingers close; at 0.4 the nudge often carried it out of the grasp
@@ -177,6 +179,7 @@ LIFT_TOL = (0.01, 0.15)  # xy (m) and yaw (rad) alignment over the lemon before 
 # (46/60), while faster still knocks it (0.5-0.8 all measured about equally well)
 LIFT_DESCENT = 0.6
 LIFT_CLOSE = np.array([0.0, 0.0, 1.0, 1.0, 1.0])  # fingers curl the lemon against the thumb
+LIFT_HELD_DIST = 0.1  # m palm-to-lemon distance within which a lifted lemon counts as held
 
 
 def _lift_object(s: State) -> np.ndarray:
@@ -199,7 +202,13 @@ def _lift_object(s: State) -> np.ndarray:
     # once low over the lemon, looser tolerances: touching it moves it a little, and backing off
     # to re-align would only push it further
     low = rel[2] < 0.03
-    if in_hand and curl > 1.0:
+    # Once off the table the lemon counts as held while it stays near the palm. The in-hand test
+    # measures against a grasp pose that depends on the lemon's yaw, which swings (even by the
+    # modulo-pi wrap, moving the pose by 5 cm) as the lemon tilts in the closing hand; failing
+    # it mid-lift sent the expert to its pre-shape, which opened the fingers and dropped the
+    # lemon, often 8-9 cm up and upside down.
+    lifting = s["height_gain"] > 0.005 and float(np.linalg.norm(pos - obj)) < LIFT_HELD_DIST
+    if (in_hand or lifting) and curl > 1.0:
         _move(a, s, np.array([pos[0], pos[1], pos[2] + 0.1]))
         a[6:] = LIFT_CLOSE
     elif (
@@ -209,7 +218,7 @@ def _lift_object(s: State) -> np.ndarray:
     ):
         _move(a, s, grasp)
         a[6:] = LIFT_CLOSE
-    elif (xy < LIFT_TOL[0] and yaw_err < LIFT_TOL[1] and rel[2] < 0.07) or (
+    elif (xy < LIFT_TOL[0] and yaw_err < LIFT_TOL[1] and rel[2] < LIFT_HOVER + 0.01) or (
         low and xy < 0.025 and yaw_err < 0.5
     ):
         _move(a, s, grasp)
@@ -218,7 +227,10 @@ def _lift_object(s: State) -> np.ndarray:
         if low:
             a[6:8] = 0.0  # let the thumb give way where it touches the lemon
     else:
-        _move(a, s, grasp + np.array([0.0, 0.0, 0.06]))
+        _move(a, s, grasp + np.array([0.0, 0.0, LIFT_HOVER]))
+        # the wrist target runs ahead of the lagging arm: a fast way down overshoots the hover
+        # height by 2-3 cm, and the opposed thumb hits the lemon and tips it over
+        a[2] = max(a[2], -LIFT_APPROACH_DOWN)
         _fingers_to(a, s, LIFT_PRESHAPE)
     _orient(a, s, target_quat)
     return a
