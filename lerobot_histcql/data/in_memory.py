@@ -73,6 +73,11 @@ class InMemoryWindowDataset:
                 key: torch.tensor(deltas, dtype=torch.long, device=self.device)
                 for key, deltas in get_delta_indices(delta_timestamps, meta.fps).items()
             }
+        # Keys sharing a set of offsets share one gather plan; grouped here, not per batch, so
+        # building a batch never reads a device tensor back to the host.
+        self._window_groups: dict[tuple[int, ...], list[str]] = {}
+        for key, deltas in self.delta_indices.items():
+            self._window_groups.setdefault(tuple(deltas.tolist()), []).append(key)
 
     def __len__(self) -> int:
         return self.num_frames
@@ -82,20 +87,16 @@ class InMemoryWindowDataset:
         if rows.ndim != 1:
             raise ValueError(f"indices must be 1-D, got shape {tuple(rows.shape)}")
         batch = {key: column[rows] for key, column in self.columns.items() if key not in self.delta_indices}
-        # Windows: one clamp-and-gather per distinct set of offsets, shared by all keys using it.
-        windows: dict[tuple[int, ...], tuple[torch.Tensor, torch.Tensor]] = {}
         offset = self._offset_in_episode[rows].unsqueeze(1)
         length = self._episode_length[rows].unsqueeze(1)
         start = self._row_episode_start[rows].unsqueeze(1)
-        for key, deltas in self.delta_indices.items():
-            signature = tuple(deltas.tolist())
-            if signature not in windows:
-                wanted = offset + deltas  # (B, W) frame offsets within the episode
-                is_pad = (wanted < 0) | (wanted >= length)
-                windows[signature] = (start + wanted.clamp(min=0).minimum(length - 1), is_pad)
-            window_rows, is_pad = windows[signature]
-            batch[key] = self.columns[key][window_rows]
-            batch[f"{key}_is_pad"] = is_pad
+        for keys in self._window_groups.values():
+            wanted = offset + self.delta_indices[keys[0]]  # (B, W) frame offsets within the episode
+            is_pad = (wanted < 0) | (wanted >= length)
+            window_rows = start + wanted.clamp(min=0).minimum(length - 1)
+            for key in keys:
+                batch[key] = self.columns[key][window_rows]
+                batch[f"{key}_is_pad"] = is_pad
         return batch
 
     def sample(self, batch_size: int, generator: torch.Generator | None = None) -> dict[str, torch.Tensor]:
