@@ -78,6 +78,17 @@ class GraspEnvConfig(EnvConfig):
             names[OBS_ENV_STATE] = [n for t in objects for n in dimension_names(t)]
         return names
 
+    def get_env_processors(self):
+        """`lerobot-eval`'s env-side pipeline: hands our dimension names to the policy, which refuses
+        an observation composed differently from its training data, even one of the same size."""
+        from lerobot.processor import PolicyProcessorPipeline
+
+        from lerobot_histcql.policies.common import AttachFeatureNamesStep
+
+        return PolicyProcessorPipeline(
+            steps=[AttachFeatureNamesStep(self.feature_names)]
+        ), PolicyProcessorPipeline(steps=[])
+
     @property
     def gym_kwargs(self) -> dict:
         return {

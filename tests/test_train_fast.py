@@ -144,16 +144,23 @@ def test_fast_trainer_end_to_end(machine_dataset, tmp_path):
     info = json.loads((ev_out / "eval_info.json").read_text())
     assert 0.0 <= info["overall"]["pc_success"] <= 100.0 and info["overall"]["n_episodes"] == 2
 
-    # The same checkpoint on an env composed differently (handlePos instead of drawerOpening) fails clearly.
-    bad = subprocess.run(
-        [str(BIN / "lerobot-eval"), f"--policy.path={out / 'checkpoints' / 'best' / 'pretrained_model'}",
-         "--policy.device=cpu", f"--output_dir={tmp_path / 'eval_bad'}", *ENV,
-         "--env.obs_types=[handPose,handDofPos,handlePos]"],
-        cwd=tmp_path, env=_env(), capture_output=True, text=True, timeout=300,
-    )  # fmt: skip
-    assert bad.returncode != 0
-    assert "FeatureMismatchError: 'observation.environment_state' has 3 dimensions" in bad.stderr
-    assert "trained on 1 (drawerOpening.0)" in bad.stderr
+    # The same checkpoint on an env composed differently fails clearly, naming the first differing
+    # dimension: handlePos instead of drawerOpening (another size), and the robot types swapped (same size).
+    for obs_types, message in [
+        ("[handPose,handDofPos,handlePos]",
+         "'observation.environment_state' dimension 0 differs: the policy was trained on 'drawerOpening.0' "
+         "but the environment provides 'handlePos.x' (trained on 1 dimensions, offered 3)"),
+        ("[handDofPos,handPose,drawerOpening]",
+         "'observation.state' dimension 0 differs: the policy was trained on 'handPose.x' "
+         "but the environment provides 'handDofPos.thumb_rotation' (trained on 12 dimensions, offered 12)"),
+    ]:  # fmt: skip
+        bad = subprocess.run(
+            [str(BIN / "lerobot-eval"), f"--policy.path={out / 'checkpoints' / 'best' / 'pretrained_model'}",
+             "--policy.device=cpu", f"--output_dir={tmp_path / 'eval_bad'}", *ENV, f"--env.obs_types={obs_types}"],
+            cwd=tmp_path, env=_env(), capture_output=True, text=True, timeout=300,
+        )  # fmt: skip
+        assert bad.returncode != 0
+        assert f"FeatureMismatchError: {message}" in bad.stderr, bad.stderr[-2000:]
 
 
 @pytest.mark.slow
