@@ -7,6 +7,13 @@ Layout (robomimic-like, what `lerobot-histcql-convert teleop` reads):
         actions (N, 11), sparse_rewards (N,), dense_rewards (N,), dones (N,)
         obs/<type> (N, size), next_obs/<type> (N, size)   for EVERY observation type of the task
 Rewards are those of the transition (r(s')): sparse 0 when the next state is a success, else -1.
+Episode seeds: attempt k of `--seed S` resets the env with `demo_episode_seed(S, k)` =
+`DEMO_SEED_BASE + S * 1_000_003 + k` (stored as demo_i's `seed`). `DEMO_SEED_BASE` (2**40) keeps
+demo episodes out of the small seeds that `lerobot-eval` and `lerobot-histcql-train` evaluate on
+(`start_seed + i`, `--seed` default 1000): before, `--seed 0` recorded seeds 0, 1, 2, ... so an
+evaluation with `--seed 0` replayed the demos' initial states (on CuedDrawer the initial hand pose
+then identifies a memorized demo and with it the cued drawer, which a memoryless policy must not
+know).
 Only successful episodes are written. The file is written under a temporary name and moved into
 place when complete, so a crash never leaves a half-written file at the destination.
 """
@@ -28,6 +35,16 @@ from tqdm import tqdm
 import gym_grasp
 from gym_grasp.base import CONTROL_DT
 from gym_grasp.demonstrators import DEMONSTRATORS, make_demonstrator
+
+DEMO_SEED_BASE = 2**40  # far above the evaluation seeds start_seed + i used by lerobot-eval
+DEMO_SEEDS_PER_RUN = 1_000_003  # attempts available to one --seed before the next one's range
+
+
+def demo_episode_seed(seed: int, index: int) -> int:
+    """The env seed of attempt `index` of a recording run with `--seed seed` (see the module doc)."""
+    if seed < 0 or index < 0:
+        raise ValueError(f"demo seeds must be non-negative, got seed={seed}, index={index}")
+    return DEMO_SEED_BASE + seed * DEMO_SEEDS_PER_RUN + index
 
 
 @dataclass
@@ -123,6 +140,8 @@ def record_demos(
         raise ValueError(f"unknown gym-grasp task {task!r}; known: {sorted(gym_grasp.TASKS)}")
     if num_demos < 1:
         raise ValueError(f"num_demos must be >= 1, got {num_demos}")
+    if seed < 0:
+        raise ValueError(f"seed must be >= 0, got {seed}")
     max_attempts = max_attempts if max_attempts is not None else 2 * num_demos + 20
     demo = make_demonstrator(demonstrator, task, **demonstrator_params)
     env = gym_grasp.make_raw(task, obs_types=list(gym_grasp.TASKS[task].available_obs_types))
@@ -130,7 +149,7 @@ def record_demos(
     attempts, lengths_all = 0, []
     bar = tqdm(total=num_demos, desc=f"{task} {demonstrator}", unit="demo", disable=not progress)
     while len(kept) < num_demos and attempts < max_attempts:
-        ep = rollout(env, demo, seed * 1_000_003 + attempts)
+        ep = rollout(env, demo, demo_episode_seed(seed, attempts))
         attempts += 1
         lengths_all.append(len(ep))
         if ep.success:

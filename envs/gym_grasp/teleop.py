@@ -29,7 +29,7 @@ import numpy as np
 
 import gym_grasp
 from gym_grasp.base import CONTROL_DT
-from gym_grasp.demos import Episode, env_args, write_demos
+from gym_grasp.demos import Episode, demo_episode_seed, env_args, write_demos
 
 # GLFW key codes (what MuJoCo's viewer passes to key_callback): letters and digits are ASCII.
 KEY_SPACE, KEY_ESCAPE, KEY_ENTER, KEY_BACKSPACE = 32, 256, 257, 259
@@ -112,7 +112,7 @@ class TeleopSession:
         self._new_episode()
 
     def _new_episode(self) -> None:
-        seed = self.seed * 1_000_003 + self._episode_index
+        seed = demo_episode_seed(self.seed, self._episode_index)  # clear of evaluation seeds
         self._episode_index += 1
         _, info = self.env.reset(seed=seed)
         types = list(self.env.obs_types)

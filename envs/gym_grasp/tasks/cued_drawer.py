@@ -3,7 +3,12 @@
 The cue (one-hot, left/right) is observable only during the first `CUE_STEPS` control steps,
 while the hand is held still (actions are ignored and `previousAction` reads zeros), so neither
 the hand pose nor the previous action can carry it. After that the two cases look identical, so
-a memoryless policy succeeds at most half the time. Opening the wrong drawer by `WRONG_OPENING`
+a memoryless policy succeeds at most half the time. The cued drawer is drawn from its own
+generator, `default_rng([CUE_STREAM, seed])`, not from `np_random` (which places the hand): it is
+independent of the whole initial state by construction, and nothing that shapes the initial state
+depends on how many numbers the cue draw consumes. Physics and every observation except `cue` are
+the same for both cues at every step for the same seed and actions (only the lamp colours, i.e.
+rendered frames during the cue phase, differ). Opening the wrong drawer by `WRONG_OPENING`
 ends the episode as a failure.
 """
 
@@ -19,6 +24,7 @@ from gym_grasp.base import GraspEnv
 CUE_STEPS = 5
 SUCCESS_OPENING = 0.10  # m: shorter than OpenDrawer's 20 cm so that an episode fits in 40 steps
 WRONG_OPENING = 0.05  # m
+CUE_STREAM = 0xC0E  # tags the cue's generator seed, so its stream differs from np_random's
 
 
 class CuedDrawerEnv(GraspEnv):
@@ -40,10 +46,19 @@ class CuedDrawerEnv(GraspEnv):
         self._handles = [m.site(f"drawer_{s}_handle").id for s in ("left", "right")]
         self._lamps = [m.geom(f"cue_{s}").id for s in ("left", "right")]
         self.target = 0
+        self._cue_rng: np.random.Generator | None = None
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):  # type: ignore[override]
+        if seed is not None:
+            self._cue_rng = np.random.default_rng([CUE_STREAM, int(seed)])
+        elif self._cue_rng is None:
+            self._cue_rng = np.random.default_rng()  # unseeded env: fresh entropy, like np_random
+        return super().reset(seed=seed, options=options)
 
     def _task_reset(self) -> None:
-        # drawn after the hand offset, from the same seeded generator: independent of the hand pose
-        self.target = int(self.np_random.integers(2))
+        # an independent stream: the cue is independent of the hand offset drawn from np_random
+        assert self._cue_rng is not None
+        self.target = int(self._cue_rng.integers(2))
         self._update_lamps()
 
     def _update_lamps(self) -> None:
