@@ -179,6 +179,7 @@ LIFT_TOL = (0.01, 0.15)  # xy (m) and yaw (rad) alignment over the lemon before 
 # (46/60), while faster still knocks it (0.5-0.8 all measured about equally well)
 LIFT_DESCENT = 0.6
 LIFT_CLOSE = np.array([0.0, 0.0, 1.0, 1.0, 1.0])  # fingers curl the lemon against the thumb
+LIFT_HELD_CURL = 0.8  # mean finger bend above which a lifted lemon near the palm counts as held
 LIFT_HELD_DIST = 0.1  # m palm-to-lemon distance within which a lifted lemon counts as held
 
 
@@ -206,9 +207,10 @@ def _lift_object(s: State) -> np.ndarray:
     # measures against a grasp pose that depends on the lemon's yaw, which swings (even by the
     # modulo-pi wrap, moving the pose by 5 cm) as the lemon tilts in the closing hand; failing
     # it mid-lift sent the expert to its pre-shape, which opened the fingers and dropped the
-    # lemon, often 8-9 cm up and upside down.
+    # lemon, often 8-9 cm up and upside down. A lifted lemon also bends the fingers open a
+    # little, so a lower finger bend (LIFT_HELD_CURL) than for starting the lift is enough.
     lifting = s["height_gain"] > 0.005 and float(np.linalg.norm(pos - obj)) < LIFT_HELD_DIST
-    if (in_hand or lifting) and curl > 1.0:
+    if (in_hand and curl > 1.0) or (lifting and curl > LIFT_HELD_CURL):
         _move(a, s, np.array([pos[0], pos[1], pos[2] + 0.1]))
         a[6:] = LIFT_CLOSE
     elif (
