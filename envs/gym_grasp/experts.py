@@ -207,8 +207,9 @@ def _lift_object(s: State) -> np.ndarray:
     # measures against a grasp pose that depends on the lemon's yaw, which swings (even by the
     # modulo-pi wrap, moving the pose by 5 cm) as the lemon tilts in the closing hand; failing
     # it mid-lift sent the expert to its pre-shape, which opened the fingers and dropped the
-    # lemon, often 8-9 cm up and upside down. A lifted lemon also bends the fingers open a
-    # little, so a lower finger bend (LIFT_HELD_CURL) than for starting the lift is enough.
+    # lemon, often 8-9 cm up and upside down. Once lifting, a finger bend of LIFT_HELD_CURL is
+    # enough: a single step of the pre-shape opened the fingers just below the 1.0 that starts
+    # the lift, and the expert then never went back to lifting.
     lifting = s["height_gain"] > 0.005 and float(np.linalg.norm(pos - obj)) < LIFT_HELD_DIST
     if (in_hand and curl > 1.0) or (lifting and curl > LIFT_HELD_CURL):
         _move(a, s, np.array([pos[0], pos[1], pos[2] + 0.1]))
