@@ -5,6 +5,10 @@
 2. Write a small robomimic-format file (synthetic: robosuite is not needed).
 3. Convert both with `lerobot-histcql-convert` into LeRobotDataset v3 datasets.
 4. Load them back with LeRobot, with history windows, and print what a learner sees.
+5. Train CQL-EXT (history 2) on the human-proxy data with the fast trainer, evaluating in the env
+   as it goes, with settings that fit two CPU cores (`CPU_SETTINGS`; the thesis' are for GPUs).
+6. Evaluate the best checkpoint with `lerobot-eval` and print its success rate; the learning
+   curve is `demo_output/cql_ext/learning_curve.png`.
 
 Everything lands in `demo_output/` (override with `--out`).
 """
@@ -25,6 +29,16 @@ from lerobot_histcql.converters.samples import write_robomimic_hdf5
 from lerobot_histcql.data import InMemoryWindowDataset, history_indices
 
 BIN = Path(sys.executable).parent
+# Small networks, faster learning rates and target updates than the thesis' Table A.1.
+CPU_SETTINGS = [
+    "--policy.actor_layer_dims=[128,128]",
+    "--policy.critic_layer_dims=[128,128]",
+    "--policy.actor_lr=3e-4",
+    "--policy.critic_lr=3e-4",
+    "--policy.target_tau=0.005",
+    "--batch_size=128",
+]
+ENV = ["--env.type=grasp", "--env.task=OpenDrawer-v0", "--eval.batch_size=10", "--eval.use_async_envs=false"]
 
 
 def run(*args: str) -> None:
@@ -63,7 +77,9 @@ def summarize(repo_id: str, root: Path, history: int) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("demo_output"))
-    parser.add_argument("--num-demos", type=int, default=20)
+    parser.add_argument("--num-demos", type=int, default=50)
+    parser.add_argument("--steps", type=int, default=2000, help="fast-trainer steps")
+    parser.add_argument("--eval-episodes", type=int, default=20)
     args = parser.parse_args()
     shutil.rmtree(args.out, ignore_errors=True)
     args.out.mkdir(parents=True)
@@ -81,6 +97,23 @@ def main() -> None:
 
     summarize("demo/open_drawer_human", args.out / "open_drawer_human", history=2)
     summarize("demo/lift", args.out / "lift", history=4)
+
+    run_dir = args.out / "cql_ext"
+    run("lerobot-histcql-train", "--policy.type=cql_ext", "--policy.device=cpu",
+        "--dataset.repo_id=demo/open_drawer_human", f"--dataset.root={args.out / 'open_drawer_human'}",
+        *CPU_SETTINGS, f"--steps={args.steps}", f"--save_freq={args.steps}", f"--log_freq={args.steps // 10}",
+        f"--env_eval_freq={args.steps // 2}", f"--eval.n_episodes={args.eval_episodes}", *ENV,
+        f"--output_dir={run_dir}")  # fmt: skip
+    eval_dir = args.out / "cql_ext_eval"
+    run("lerobot-eval", f"--policy.path={run_dir / 'checkpoints' / 'best' / 'pretrained_model'}",
+        "--policy.device=cpu", f"--eval.n_episodes={args.eval_episodes}", *ENV, "--seed=12345",
+        f"--output_dir={eval_dir}")  # fmt: skip
+    success = json.loads((eval_dir / "eval_info.json").read_text())["overall"]["pc_success"]
+    print(f"\nCQL-EXT on OpenDrawer-v0 from {args.num_demos} human-proxy demos, {args.steps} steps:")
+    print(
+        f"   lerobot-eval success rate of the best checkpoint: {success:.0f}% over {args.eval_episodes} episodes"
+    )
+    print(f"   learning curve: {run_dir / 'learning_curve.png'}")
 
 
 if __name__ == "__main__":

@@ -1,5 +1,7 @@
 """Small helpers shared by tests."""
 
+import os
+import subprocess
 import sys
 from pathlib import Path
 
@@ -10,3 +12,15 @@ def console_script(name: str) -> str:
     if not path.exists():
         raise FileNotFoundError(f"{name} is not installed next to {sys.executable}: run `make install`")
     return str(path)
+
+
+def cli_env() -> dict[str, str]:
+    """Environment for CLI subprocesses: offline, no wandb, sparse progress bars."""
+    return {**os.environ, "HF_HUB_OFFLINE": "1", "WANDB_MODE": "disabled", "TQDM_MININTERVAL": "5"}
+
+
+def run_cli(args: list[str], cwd: Path, timeout: int = 300) -> subprocess.CompletedProcess:
+    """Run a CLI to completion; a failure shows the tail of its output."""
+    proc = subprocess.run(args, cwd=cwd, env=cli_env(), capture_output=True, text=True, timeout=timeout)
+    assert proc.returncode == 0, f"{args[0]} failed:\n{proc.stdout[-3000:]}\n{proc.stderr[-6000:]}"
+    return proc

@@ -5,33 +5,23 @@ evaluation on OpenDrawer, best checkpoint, log and learning curve) -> `lerobot-e
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 import torch
+from helpers import cli_env, run_cli
 
 BIN = Path(sys.executable).parent
 REPO = "test/open_drawer_machine"
-
-
-def _env() -> dict[str, str]:
-    return {**os.environ, "HF_HUB_OFFLINE": "1", "WANDB_MODE": "disabled", "TQDM_MININTERVAL": "5"}
-
-
-def _run(args: list[str], cwd: Path, timeout: int = 300) -> subprocess.CompletedProcess:
-    proc = subprocess.run(args, cwd=cwd, env=_env(), capture_output=True, text=True, timeout=timeout)
-    assert proc.returncode == 0, f"{args[0]} failed:\n{proc.stdout[-3000:]}\n{proc.stderr[-6000:]}"
-    return proc
 
 
 @pytest.fixture(scope="module")
 def machine_dataset(tmp_path_factory) -> Path:
     work = tmp_path_factory.mktemp("fast")
     demos = work / "demos.hdf5"
-    _run(
+    run_cli(
         [
             str(BIN / "lerobot-histcql-demos"),
             "--task",
@@ -47,7 +37,7 @@ def machine_dataset(tmp_path_factory) -> Path:
         work,
     )
     root = work / "dataset"
-    _run(
+    run_cli(
         [str(BIN / "lerobot-histcql-convert"), "teleop", str(demos), "--repo-id", REPO, "--root", str(root)],
         work,
     )
@@ -69,7 +59,7 @@ ENV = [
 
 
 def _fast(root: Path, out: Path, *extra: str) -> subprocess.CompletedProcess:
-    return _run(
+    return run_cli(
         [
             str(BIN / "lerobot-histcql-train"),
             f"--dataset.repo_id={REPO}",
@@ -131,7 +121,7 @@ def test_fast_trainer_end_to_end(machine_dataset, tmp_path):
 
     # lerobot-eval loads the fast trainer's checkpoint with no extra flags.
     ev_out = tmp_path / "eval"
-    _run(
+    run_cli(
         [
             str(BIN / "lerobot-eval"),
             f"--policy.path={out / 'checkpoints' / 'best' / 'pretrained_model'}",
@@ -157,7 +147,7 @@ def test_fast_trainer_end_to_end(machine_dataset, tmp_path):
         bad = subprocess.run(
             [str(BIN / "lerobot-eval"), f"--policy.path={out / 'checkpoints' / 'best' / 'pretrained_model'}",
              "--policy.device=cpu", f"--output_dir={tmp_path / 'eval_bad'}", *ENV, f"--env.obs_types={obs_types}"],
-            cwd=tmp_path, env=_env(), capture_output=True, text=True, timeout=300,
+            cwd=tmp_path, env=cli_env(), capture_output=True, text=True, timeout=300,
         )  # fmt: skip
         assert bad.returncode != 0
         assert f"FeatureMismatchError: {message}" in bad.stderr, bad.stderr[-2000:]
@@ -177,7 +167,7 @@ def test_fast_trainer_resume(machine_dataset, tmp_path):
         "--log_freq=10",
     )
     config = out / "checkpoints" / "000010" / "pretrained_model" / "train_config.json"
-    _run(
+    run_cli(
         [str(BIN / "lerobot-histcql-train"), f"--config_path={config}", "--resume=true", "--steps=30"],
         tmp_path,
     )
@@ -229,7 +219,7 @@ def test_env_with_another_composition_fails_naming_the_dimension(machine_dataset
         "--env.obs_types=[handPose,handDofPos,handlePos]",
         "--steps=2",
     ]
-    proc = subprocess.run(args, cwd=tmp_path, env=_env(), capture_output=True, text=True, timeout=300)
+    proc = subprocess.run(args, cwd=tmp_path, env=cli_env(), capture_output=True, text=True, timeout=300)
     assert proc.returncode != 0
     assert "FeatureMismatchError" in proc.stderr
     assert "'observation.environment_state' dimension 0 differs" in proc.stderr

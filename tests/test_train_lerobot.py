@@ -6,14 +6,13 @@ so `next.truncated` goes through the whole chain)."""
 from __future__ import annotations
 
 import json
-import os
-import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 import torch
 from hdf5_fixtures import write_teleop_hdf5
+from helpers import run_cli
 
 BIN = Path(sys.executable).parent
 REPO = "test/open_drawer"
@@ -36,22 +35,12 @@ TINY = {
 }
 
 
-def _env() -> dict[str, str]:
-    return {**os.environ, "HF_HUB_OFFLINE": "1", "WANDB_MODE": "disabled", "TQDM_MININTERVAL": "5"}
-
-
-def _run(args: list[str], cwd: Path, timeout: int = 240) -> subprocess.CompletedProcess:
-    proc = subprocess.run(args, cwd=cwd, env=_env(), capture_output=True, text=True, timeout=timeout)
-    assert proc.returncode == 0, f"{args[0]} failed:\n{proc.stdout[-3000:]}\n{proc.stderr[-6000:]}"
-    return proc
-
-
 @pytest.fixture(scope="module")
 def converted(tmp_path_factory) -> Path:
     work = tmp_path_factory.mktemp("e2e")
     demos = write_teleop_hdf5(work / "open_drawer_demos.hdf5")
     root = work / "dataset"
-    _run(
+    run_cli(
         [str(BIN / "lerobot-histcql-convert"), "teleop", str(demos), "--repo-id", REPO, "--root", str(root)],
         work,
     )
@@ -74,7 +63,7 @@ def _train(policy_type: str, root: Path, out: Path, steps: int, save_freq: int, 
         f"--output_dir={out}",
         *extra,
     ]
-    proc = _run(args, out.parent)
+    proc = run_cli(args, out.parent)
     return proc.stdout + proc.stderr
 
 
@@ -127,7 +116,7 @@ def test_lerobot_train_each_type(policy_type, converted, tmp_path):
         "--eval.use_async_envs=false",
         f"--output_dir={ev_out}",
     ]
-    _run(args, tmp_path)
+    run_cli(args, tmp_path)
     overall = json.loads((ev_out / "eval_info.json").read_text())["overall"]
     assert overall["n_episodes"] == 2 and 0.0 <= overall["pc_success"] <= 100.0
 
@@ -138,7 +127,7 @@ def test_lerobot_train_resume(converted, tmp_path):
     _train("cql_rnn", converted, out, steps=8, save_freq=4)
     config = out / "checkpoints" / "000004" / "pretrained_model" / "train_config.json"
     args = [str(BIN / "lerobot-train"), f"--config_path={config}", "--resume=true", "--steps=12"]
-    log = _run(args, tmp_path).stderr
+    log = run_cli(args, tmp_path).stderr
     assert "Resuming" in log
     state = json.loads((out / "checkpoints" / "last" / "training_state" / "training_step.json").read_text())
     assert state["step"] == 12
