@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 from lerobot.configs import PreTrainedConfig
 
+from lerobot_histcql.data.history import history_indices
 from lerobot_histcql.policies.cql.configuration_cql import CQLConfig
 
 
@@ -52,7 +53,7 @@ class CQLRNNConfig(CQLConfig):
 
     @property
     def observation_delta_indices(self) -> list[int]:
-        return list(range(1 - self.sequence_length, 2))
+        return history_indices(self.sequence_length)  # s: the first T frames, s': shifted by one
 
     @property
     def action_delta_indices(self) -> list[int]:
