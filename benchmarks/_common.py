@@ -12,9 +12,10 @@ import psutil
 
 
 def other_cpu_percent(interval: float = 0.5) -> float:
-    """CPU use of every other process during `interval`, in percent of one core."""
-    me = os.getpid()
-    procs = [p for p in psutil.process_iter() if p.pid != me]
+    """CPU use of every process but this one and its children during `interval`, in percent of one core."""
+    # Our own worker processes (a DataLoader's) are part of the measurement, not other load.
+    ours = {os.getpid()} | {c.pid for c in psutil.Process().children(recursive=True)}
+    procs = [p for p in psutil.process_iter() if p.pid not in ours]
     for p in procs:
         with contextlib.suppress(psutil.Error):
             p.cpu_percent(None)
