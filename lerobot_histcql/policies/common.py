@@ -107,6 +107,19 @@ class HistcqlConfig(PreTrainedConfig):
     def preset_lr(self) -> float:
         return 1e-4
 
+    # Windows default to the current frame only; the history-aware types override what they read.
+    @property
+    def observation_delta_indices(self) -> list[int] | None:
+        return None
+
+    @property
+    def action_delta_indices(self) -> list[int] | None:
+        return None
+
+    @property
+    def reward_delta_indices(self) -> list[int] | None:
+        return None
+
     # ---- shapes --------------------------------------------------------------------------------------
 
     @property

@@ -33,15 +33,3 @@ class BCConfig(HistcqlConfig):
     @property
     def preset_lr(self) -> float:
         return self.lr
-
-    @property
-    def observation_delta_indices(self) -> None:
-        return None
-
-    @property
-    def action_delta_indices(self) -> None:
-        return None
-
-    @property
-    def reward_delta_indices(self) -> None:
-        return None

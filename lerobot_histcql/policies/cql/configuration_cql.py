@@ -89,11 +89,3 @@ class CQLConfig(HistcqlConfig):
     @property
     def observation_delta_indices(self) -> list[int]:
         return [0, 1]
-
-    @property
-    def action_delta_indices(self) -> None:
-        return None
-
-    @property
-    def reward_delta_indices(self) -> None:
-        return None

@@ -6,13 +6,12 @@ from dataclasses import dataclass
 
 from lerobot.configs import PreTrainedConfig
 
-from lerobot_histcql.data.history import history_indices
-from lerobot_histcql.policies.cql.configuration_cql import CQLConfig
+from lerobot_histcql.policies.cql_ext.configuration_cql_ext import CQLExtConfig
 
 
 @PreTrainedConfig.register_subclass("cql_rnn")
 @dataclass
-class CQLRNNConfig(CQLConfig):
+class CQLRNNConfig(CQLExtConfig):
     """CQL-RNN: the critics read the last T steps through an LSTM or GRU (Ni, Eysenbach, Salakhutdinov).
 
     Per step k the critic RNN reads x_k = (o_k, a_{k-1}, r_{k-1}), with zeros for the action and reward
@@ -26,17 +25,17 @@ class CQLRNNConfig(CQLConfig):
     (scored by the Q head) and the last reward r_t (the TD reward).
 
     Args:
-        sequence_length: T (Table A.3: 2 on gym-grasp; 4 on robomimic).
+        sequence_length: T (Table A.3: 2 on gym-grasp; 4 on robomimic); its check and the observation
+            window are `CQLExtConfig`'s.
         critic_rnn_type: "lstm" or "gru".
         critic_rnn_hidden_dim / critic_rnn_num_layers: Table A.3 "Critic RNN Dimensions (256, 256)".
         shared_critic_rnn: one RNN for all critics (Table A.3 choice) or one per critic.
         recurrent_actor: give the actor its own RNN (Table A.3 choice: off).
         actor_rnn_type / actor_rnn_hidden_dim / actor_rnn_num_layers: the actor's RNN when recurrent.
         critic_layer_dims / actor_layer_dims: the MLPs on top of the RNN output / of the actor input.
-        All other arguments: see `CQLConfig`.
+        All other arguments: see `CQLExtConfig` and `CQLConfig`.
     """
 
-    sequence_length: int = 2
     critic_rnn_type: str = "lstm"
     critic_rnn_hidden_dim: int = 256
     critic_rnn_num_layers: int = 2
@@ -45,15 +44,6 @@ class CQLRNNConfig(CQLConfig):
     actor_rnn_type: str = "lstm"
     actor_rnn_hidden_dim: int = 256
     actor_rnn_num_layers: int = 2
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        if self.sequence_length < 1:
-            raise ValueError(f"sequence_length must be >= 1, got {self.sequence_length}")
-
-    @property
-    def observation_delta_indices(self) -> list[int]:
-        return history_indices(self.sequence_length)  # s: the first T frames, s': shifted by one
 
     @property
     def action_delta_indices(self) -> list[int]:
