@@ -5,6 +5,10 @@ critics, 10 uniform + 10 current-policy + 10 next-policy samples in the log-sum-
 One update = our policy's `forward` + backward + Adam step + `update()` (what `lerobot-train` runs),
 robomimic's `CQL.train_on_batch`, or d3rlpy's `CQL.update`, each on the same random data.
 
+On the CPU, a second row times our policy with `retain_cpu_memory=False` (glibc's default malloc, which
+page-faults the update's large temporaries in again on every allocation); `--retained-others` also times
+robomimic and d3rlpy with the same memory retention, to show what is the allocator and what the update.
+
 Printed beside each figure: the analytic FLOP count of one update at the minimal count, the measured
 float32 matmul rate of this machine, and the CPU use of every other process during each timed block
 (other load ruins these figures: run on a quiet machine).
@@ -36,6 +40,8 @@ import time
 from pathlib import Path
 
 OBS, ACT, BATCH, HIDDEN, N, ENSEMBLE = 30, 11, 256, (256, 512, 256), 10, 2
+# Whether each implementation, as its users run it, keeps freed CPU memory (see lerobot_histcql.cpu_memory).
+MALLOC_AS_SHIPPED = {"ours": "retain", "robomimic": "default", "d3rlpy": "default"}
 
 
 # ---- measurement helpers ---------------------------------------------------------------------------
@@ -104,7 +110,7 @@ def matmul_gflops(seconds: float = 2.0) -> float:
 # ---- the three implementations ----------------------------------------------------------------------
 
 
-def make_ours(device: str, compile_: bool = False):
+def make_ours(device: str, compile_: bool = False, retain_cpu_memory: bool = True):
     import torch
     from lerobot.configs import FeatureType, PolicyFeature
 
@@ -118,6 +124,7 @@ def make_ours(device: str, compile_: bool = False):
         actor_layer_dims=HIDDEN,
         critic_layer_dims=HIDDEN,
         num_random_actions=N,
+        retain_cpu_memory=retain_cpu_memory,
     )
     policy = CQLPolicy(cfg).to(device)
     policy.metrics_as_floats = False
@@ -226,13 +233,18 @@ def make_d3rlpy(device: str):
 # ---- driver -------------------------------------------------------------------------------------------
 
 
-def worker(impl: str, device: str, compile_: bool) -> None:
+def worker(impl: str, device: str, compile_: bool, malloc: str) -> None:
     """Build one implementation, then time blocks of updates on request (stdin: a count per line)."""
     import torch
 
+    from lerobot_histcql.cpu_memory import retain_freed_cpu_memory
+
+    # Our CQL config applies the retention itself (`retain_cpu_memory`); the others get it on request.
+    if malloc == "retain" and impl != "ours":
+        retain_freed_cpu_memory()
     torch.manual_seed(0)
     step, sync = {
-        "ours": lambda d: make_ours(d, compile_),
+        "ours": lambda d: make_ours(d, compile_, retain_cpu_memory=malloc == "retain"),
         "robomimic": make_robomimic,
         "d3rlpy": make_d3rlpy,
     }[impl](device)
@@ -240,6 +252,8 @@ def worker(impl: str, device: str, compile_: bool) -> None:
         step()
     sync()
     name = impl + (" (torch.compile)" if compile_ else "")
+    if malloc != MALLOC_AS_SHIPPED[impl]:
+        name += " (retained memory)" if malloc == "retain" else " (default malloc)"
     print(json.dumps({"ready": name, "threads": torch.get_num_threads()}), flush=True)
     for line in sys.stdin:
         n = int(line)
@@ -271,19 +285,29 @@ def main() -> None:
     p.add_argument("--max-other-cpu", type=float, default=10.0, help="drop blocks with more other load (%%)")
     p.add_argument("--compile", action="store_true", help="also torch.compile our update step")
     p.add_argument("--others", default=None, help="python of a venv with robomimic 0.3.0 and d3rlpy 2.8.1")
+    p.add_argument("--malloc", choices=["default", "retain"], default=None, help=argparse.SUPPRESS)
+    p.add_argument(
+        "--retained-others",
+        action="store_true",
+        help="also time robomimic and d3rlpy with our CPU memory retention (lerobot_histcql.cpu_memory)",
+    )
     args = p.parse_args()
     if args.worker is not None:
-        worker(args.worker, args.device, args.compile)
+        worker(args.worker, args.device, args.compile, args.malloc or MALLOC_AS_SHIPPED[args.worker])
         return
 
     # The driver's own matmul probe must not leave OpenMP threads spinning into a worker's block.
     os.environ["OMP_WAIT_POLICY"] = "PASSIVE"
     flops = cql_update_flops()
     jobs = [(sys.executable, "ours", [])]
+    if args.device == "cpu":  # how much of our speed is the memory retention
+        jobs.append((sys.executable, "ours", ["--malloc", "default"]))
     if args.compile:
         jobs.append((sys.executable, "ours", ["--compile"]))
     if args.others:
         jobs += [(args.others, "robomimic", []), (args.others, "d3rlpy", [])]
+        if args.retained_others:
+            jobs += [(args.others, impl, ["--malloc", "retain"]) for impl in ("robomimic", "d3rlpy")]
     here = Path(__file__).resolve()
     # One persistent process per implementation, each waiting on its stdin while another runs. Blocks
     # are interleaved round by round, so a drift in this shared machine's speed (it changes by 2x
@@ -343,7 +367,9 @@ def main() -> None:
         med[name] = statistics.median(r["updates_per_s"] for r in rs)
         g = med[name] * flops / 1e9
         print(f"{name:<24}{med[name]:>10.2f}{g:>9.1f}{g / rate:>10.0%}{len(rs):>9d} of {len(runs[name])}")
-    for other in ("d3rlpy", "robomimic"):
+    # Diagnostics first, the comparisons the goal names last.
+    others = ("ours (default malloc)", "robomimic (retained memory)", "d3rlpy (retained memory)")
+    for other in (*others, "robomimic", "d3rlpy"):
         if "ours" in med and other in med:
             paired = [
                 a["updates_per_s"] / b["updates_per_s"]

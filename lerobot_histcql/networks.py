@@ -61,9 +61,60 @@ class EnsembleLinear(nn.Module):
         nn.init.uniform_(self.weight, -bound, bound)
         nn.init.uniform_(self.bias, -bound, bound)
 
-    def forward(self, x: Tensor, detach_params: bool = False) -> Tensor:
-        w, b = (self.weight.detach(), self.bias.detach()) if detach_params else (self.weight, self.bias)
-        return torch.baddbmm(b, x, w)
+    def forward(self, x: Tensor) -> Tensor:
+        return torch.baddbmm(self.bias, x, self.weight)
+
+
+class _EnsembleMLPFunction(torch.autograd.Function):
+    """Forward and backward of an ensemble ReLU MLP, activations and their gradients in place.
+
+    Autograd's generic graph allocates a fresh tensor for every ReLU and every ReLU gradient. At the
+    critics' sizes ([E, B * K, 512] floats, tens of MB on the CPU) writing into fresh memory costs about
+    three times an in-place pass, and those passes were a quarter of a CQL update. ReLU's derivative is
+    read from its output (h > 0), so nothing else needs to be kept. Gradients are computed only for the
+    inputs that ask for them (no weight gradients when the weights are detached, no input gradient at the
+    first layer when the input is data).
+    """
+
+    @staticmethod
+    def forward(ctx, x: Tensor, *params: Tensor) -> Tensor:
+        n = len(params) // 2
+        weights, biases = params[:n], params[n:]
+        inputs = []
+        h = x
+        for i, (w, b) in enumerate(zip(weights, biases, strict=True)):
+            inputs.append(h)
+            h = torch.baddbmm(b, h, w)
+            if i < n - 1:
+                h.relu_()
+        ctx.save_for_backward(*inputs, *weights)
+        return h
+
+    @staticmethod
+    def backward(ctx, grad: Tensor) -> tuple[Tensor | None, ...]:
+        saved = ctx.saved_tensors
+        n = len(saved) // 2
+        inputs, weights = saved[:n], saved[n:]
+        needs_x, needs_w, needs_b = (
+            ctx.needs_input_grad[0],
+            ctx.needs_input_grad[1 : 1 + n],
+            ctx.needs_input_grad[1 + n :],
+        )
+        grad_w: list[Tensor | None] = [None] * n
+        grad_b: list[Tensor | None] = [None] * n
+        g = grad  # gradient w.r.t. layer i's pre-activation output
+        for i in reversed(range(n)):
+            if needs_w[i]:
+                grad_w[i] = torch.bmm(inputs[i].transpose(1, 2), g)
+            if needs_b[i]:
+                grad_b[i] = g.sum(1, keepdim=True)
+            if i == 0 and not needs_x:
+                g = None
+                break
+            g = torch.bmm(g, weights[i].transpose(1, 2))
+            if i > 0:  # through the ReLU that produced inputs[i], in place on the fresh bmm output
+                torch.ops.aten.threshold_backward.grad_input(g, inputs[i], 0, grad_input=g)
+        return (g, *grad_w, *grad_b)
 
 
 class EnsembleMLP(nn.Module):
@@ -85,11 +136,11 @@ class EnsembleMLP(nn.Module):
         """
         if x.dim() == 2:
             x = x.unsqueeze(0).expand(self.ensemble_size, -1, -1)
-        for i, layer in enumerate(self.layers):
-            x = layer(x, detach_params)
-            if i < len(self.layers) - 1:
-                x = F.relu(x)
-        return x
+        weights = [layer.weight for layer in self.layers]
+        biases = [layer.bias for layer in self.layers]
+        if detach_params:
+            weights, biases = [w.detach() for w in weights], [b.detach() for b in biases]
+        return _EnsembleMLPFunction.apply(x, *weights, *biases)
 
 
 class CriticEnsemble(nn.Module):

@@ -48,6 +48,9 @@ class CQLConfig(HistcqlConfig):
         use_huber: smooth-L1 instead of squared TD error.
         actor_init_std / actor_init_last_fc_weight / actor_std_limits / actor_mean_limits: robomimic's
             Gaussian actor settings (std starts near 0.3, last layer initialised in +-1e-3).
+        retain_cpu_memory: on a CPU device, make glibc keep freed memory for reuse (see
+            `lerobot_histcql.cpu_memory`): the update's large temporaries otherwise page-fault on every
+            allocation (1.2x slower on 2 cores). It holds the process at its peak heap size.
     """
 
     actor_layer_dims: tuple[int, ...] = (256, 512, 256)
@@ -74,6 +77,7 @@ class CQLConfig(HistcqlConfig):
     actor_init_last_fc_weight: float | None = 1e-3
     actor_std_limits: tuple[float, float] = (0.007, 7.5)
     actor_mean_limits: tuple[float, float] = (-9.0, 9.0)
+    retain_cpu_memory: bool = True
 
     def __post_init__(self) -> None:
         super().__post_init__()

@@ -14,6 +14,7 @@ from lerobot.policies.pretrained import PreTrainedPolicy
 from lerobot.utils.constants import ACTION, DONE, REWARD, TRUNCATED
 from torch import Tensor, nn
 
+from lerobot_histcql.cpu_memory import retain_freed_cpu_memory
 from lerobot_histcql.cql import CQLAgent, CQLBatch
 from lerobot_histcql.networks import IdentityEncoder
 from lerobot_histcql.policies.common import (
@@ -33,6 +34,8 @@ class CQLPolicy(PreTrainedPolicy):
         super().__init__(config)
         config.validate_features()
         self.config: CQLConfig = config
+        if config.retain_cpu_memory and str(config.device).startswith("cpu"):
+            retain_freed_cpu_memory()
         self.obs_keys = config.observation_keys
         actor_encoder, critic_encoder = self._make_encoders()
         self.agent = CQLAgent(config, actor_encoder, critic_encoder, config.action_dim)

@@ -1,0 +1,94 @@
+"""The shared building blocks: the in-place ensemble MLP against plain autograd, and CPU memory retention."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+import torch
+import torch.nn.functional as F  # noqa: N812
+
+from lerobot_histcql.networks import EnsembleMLP, _EnsembleMLPFunction
+
+
+def reference_forward(mlp: EnsembleMLP, x: torch.Tensor, detach_params: bool) -> torch.Tensor:
+    """The same ensemble MLP composed from autograd's own ops."""
+    if x.dim() == 2:
+        x = x.unsqueeze(0).expand(mlp.ensemble_size, -1, -1)
+    for i, layer in enumerate(mlp.layers):
+        w, b = (layer.weight.detach(), layer.bias.detach()) if detach_params else (layer.weight, layer.bias)
+        x = torch.baddbmm(b, x, w)
+        if i < len(mlp.layers) - 1:
+            x = F.relu(x)
+    return x
+
+
+@pytest.mark.parametrize("input_rank", [2, 3])
+@pytest.mark.parametrize("input_needs_grad", [False, True])
+@pytest.mark.parametrize("detach_params", [False, True])
+def test_ensemble_mlp_matches_autograd(input_rank, input_needs_grad, detach_params):
+    torch.manual_seed(0)
+    mlp = EnsembleMLP(3, 5, (7, 6), 2).double()
+    shape = (3, 9, 5) if input_rank == 3 else (9, 5)
+    x = torch.randn(*shape, dtype=torch.double, requires_grad=input_needs_grad)
+    out, ref = mlp(x, detach_params=detach_params), reference_forward(mlp, x, detach_params)
+    torch.testing.assert_close(out, ref)
+    wrt = ([x] if input_needs_grad else []) + ([] if detach_params else list(mlp.parameters()))
+    if not wrt:
+        assert not out.requires_grad
+        return
+    g = torch.randn_like(out)
+    for got, want in zip(torch.autograd.grad(out, wrt, g), torch.autograd.grad(ref, wrt, g), strict=True):
+        torch.testing.assert_close(got, want)
+    if detach_params:  # the weights are cut from the graph: nothing may reach them
+        mlp(x, detach_params=True).backward(g)
+        assert all(p.grad is None for p in mlp.parameters())
+
+
+def test_ensemble_mlp_gradcheck():
+    torch.manual_seed(1)
+    mlp = EnsembleMLP(2, 4, (6, 5), 1).double()
+    x = torch.randn(2, 7, 4, dtype=torch.double, requires_grad=True)
+    params = [layer.weight for layer in mlp.layers] + [layer.bias for layer in mlp.layers]
+    assert torch.autograd.gradcheck(lambda x, *p: _EnsembleMLPFunction.apply(x, *p), (x, *params))
+
+
+RETENTION_PROBE = """
+import ctypes, sys, torch
+from lerobot_histcql.cpu_memory import retain_freed_cpu_memory
+
+
+class MallInfo2(ctypes.Structure):
+    _fields_ = [(n, ctypes.c_size_t) for n in
+                ("arena", "ordblks", "smblks", "hblks", "hblkhd", "usmblks", "fsmblks", "uordblks",
+                 "fordblks", "keepcost")]
+
+
+libc = ctypes.CDLL("libc.so.6")
+libc.mallinfo2.restype = MallInfo2
+if sys.argv[1] == "retain":
+    assert retain_freed_cpu_memory()
+x = torch.ones(2, 7936, 512)  # the critics' largest activation at batch 256: 32 MB
+del x
+info = libc.mallinfo2()
+print(info.arena, info.fordblks)  # heap size and its free part, after the tensor was freed
+"""
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc malloc only")
+def test_retained_cpu_memory_keeps_a_freed_activation_for_reuse():
+    def heap_after_free(mode: str) -> tuple[int, int]:
+        out = subprocess.run(
+            [sys.executable, "-c", RETENTION_PROBE, mode], capture_output=True, text=True, check=True
+        )
+        arena, free = out.stdout.split()
+        return int(arena), int(free)
+
+    size = 2 * 7936 * 512 * 4
+    _, default_free = heap_after_free("default")
+    arena, free = heap_after_free("retain")
+    # By default glibc maps such a block on its own and unmaps it on free: it is gone from the process.
+    assert default_free < size
+    # Retained, it stays in the heap as free space, ready for the next activation of that size.
+    assert free >= size and arena >= size
