@@ -358,15 +358,15 @@ def main() -> None:
     )
     # Blocks during which other processes used more than `--max-other-cpu` percent of a core are left out.
     clean = {n: [r for r in rs if r["other_cpu_pct"] <= args.max_other_cpu] for n, rs in runs.items()}
-    print(f"{'implementation':<24}{'updates/s':>10}{'GFLOP/s':>9}{'of matmul':>10}{'clean blocks':>14}")
+    print(f"{'implementation':<30}{'updates/s':>10}{'GFLOP/s':>9}{'of matmul':>10}{'clean blocks':>14}")
     med = {}
     for name, rs in clean.items():
         if not rs:
-            print(f"{name:<24}{'-':>10}  (no block without other load)")
+            print(f"{name:<30}{'-':>10}  (no block without other load)")
             continue
         med[name] = statistics.median(r["updates_per_s"] for r in rs)
         g = med[name] * flops / 1e9
-        print(f"{name:<24}{med[name]:>10.2f}{g:>9.1f}{g / rate:>10.0%}{len(rs):>9d} of {len(runs[name])}")
+        print(f"{name:<30}{med[name]:>10.2f}{g:>9.1f}{g / rate:>10.0%}{len(rs):>9d} of {len(runs[name])}")
     # Diagnostics first, the comparisons the goal names last.
     others = ("ours (default malloc)", "robomimic (retained memory)", "d3rlpy (retained memory)")
     for other in (*others, "robomimic", "d3rlpy"):
