@@ -225,6 +225,11 @@ class HistoryBuffer:
         return self.window
 
 
+def single_param_group(module: torch.nn.Module, lr: float, weight_decay: float) -> list[dict]:
+    """`get_optim_params` of a policy trained by one loss (bc, bc_rnn): every parameter, one learning rate."""
+    return [{"params": list(module.parameters()), "lr": lr, "weight_decay": weight_decay}]
+
+
 def metrics(info: dict[str, Tensor], as_floats: bool) -> dict[str, Any]:
     """Policy outputs for logging: Python floats for `lerobot-train` (one host sync for all of them), or
     the device tensors as they are for the fast trainer, which syncs only when it logs."""

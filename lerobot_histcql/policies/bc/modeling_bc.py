@@ -11,7 +11,12 @@ from torch import Tensor
 
 from lerobot_histcql.networks import ActionHead, mlp, mlp_out_dim
 from lerobot_histcql.policies.bc.configuration_bc import BCConfig
-from lerobot_histcql.policies.common import check_observation_shapes, concat_observations, metrics
+from lerobot_histcql.policies.common import (
+    check_observation_shapes,
+    concat_observations,
+    metrics,
+    single_param_group,
+)
 
 
 class BCPolicy(PreTrainedPolicy):
@@ -41,13 +46,7 @@ class BCPolicy(PreTrainedPolicy):
         return loss, metrics({"bc_loss": loss.detach()}, self.metrics_as_floats)
 
     def get_optim_params(self) -> list[dict]:
-        return [
-            {
-                "params": list(self.parameters()),
-                "lr": self.config.lr,
-                "weight_decay": self.config.weight_decay,
-            }
-        ]
+        return single_param_group(self, self.config.lr, self.config.weight_decay)
 
     def reset(self) -> None:
         """BC keeps no state between steps."""

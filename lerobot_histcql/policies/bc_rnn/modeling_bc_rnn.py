@@ -16,6 +16,7 @@ from lerobot_histcql.policies.common import (
     check_observation_shapes,
     concat_observations,
     metrics,
+    single_param_group,
 )
 
 
@@ -55,13 +56,7 @@ class BCRNNPolicy(PreTrainedPolicy):
         return loss, metrics({"bc_loss": loss.detach()}, self.metrics_as_floats)
 
     def get_optim_params(self) -> list[dict]:
-        return [
-            {
-                "params": list(self.parameters()),
-                "lr": self.config.lr,
-                "weight_decay": self.config.weight_decay,
-            }
-        ]
+        return single_param_group(self, self.config.lr, self.config.weight_decay)
 
     def reset(self) -> None:
         """New episodes: zero hidden state."""
