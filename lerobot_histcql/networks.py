@@ -50,7 +50,10 @@ def mlp_out_dim(in_dim: int, hidden_dims: Sequence[int]) -> int:
 
 
 class EnsembleLinear(nn.Module):
-    """E independent linear layers applied as one batched matmul: x [E, N, in] -> [E, N, out]."""
+    """Weights and biases of E independent linear layers, x [E, N, in] -> [E, N, out] = x @ W + b.
+
+    `EnsembleMLP` applies them, all members in one batched matmul (`torch.baddbmm`) per layer.
+    """
 
     def __init__(self, ensemble_size: int, in_dim: int, out_dim: int) -> None:
         super().__init__()
@@ -60,9 +63,6 @@ class EnsembleLinear(nn.Module):
         bound = 1.0 / math.sqrt(in_dim)
         nn.init.uniform_(self.weight, -bound, bound)
         nn.init.uniform_(self.bias, -bound, bound)
-
-    def forward(self, x: Tensor) -> Tensor:
-        return torch.baddbmm(self.bias, x, self.weight)
 
 
 class _EnsembleMLPFunction(torch.autograd.Function):
