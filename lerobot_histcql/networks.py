@@ -88,10 +88,19 @@ class _EnsembleMLPFunction(torch.autograd.Function):
             if i < n - 1:
                 h.relu_()
         ctx.save_for_backward(*inputs, *weights)
+        # Under autocast (lerobot-train --policy.use_amp=true) the backward must cast as the forward did.
+        device = x.device.type
+        ctx.autocast = (device, torch.is_autocast_enabled(device), torch.get_autocast_dtype(device))
         return h
 
     @staticmethod
     def backward(ctx, grad: Tensor) -> tuple[Tensor | None, ...]:
+        device, enabled, dtype = ctx.autocast
+        with torch.autocast(device, dtype=dtype, enabled=enabled):
+            return _EnsembleMLPFunction._backward(ctx, grad)
+
+    @staticmethod
+    def _backward(ctx, grad: Tensor) -> tuple[Tensor | None, ...]:
         saved = ctx.saved_tensors
         n = len(saved) // 2
         inputs, weights = saved[:n], saved[n:]

@@ -92,3 +92,21 @@ def test_retained_cpu_memory_keeps_a_freed_activation_for_reuse():
     assert default_free < size
     # Retained, it stays in the heap as free space, ready for the next activation of that size.
     assert free >= size and arena >= size
+
+
+def test_ensemble_mlp_under_autocast_matches_autograd():
+    """`--policy.use_amp=true`: the backward casts as the forward did, as autograd's own ops do."""
+    torch.manual_seed(2)
+    mlp = EnsembleMLP(2, 6, (16, 8), 1)
+    x = torch.randn(2, 12, 6)
+    grads = []
+    for forward in (mlp, lambda x: reference_forward(mlp, x, False)):
+        mlp.zero_grad()
+        with torch.autocast("cpu", dtype=torch.bfloat16):
+            out = forward(x)
+        assert out.dtype == torch.bfloat16
+        out.float().pow(2).mean().backward()
+        grads.append([p.grad.clone() for p in mlp.parameters()])
+    for got, want in zip(*grads, strict=True):
+        assert got.dtype == torch.float32
+        torch.testing.assert_close(got, want)
