@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 export HF_HUB_OFFLINE ?= 1
 
-.PHONY: install demo test lint bench clean
+.PHONY: install demo test lint bench learning clean
 
 $(BIN)/python:
 	@test -n "$(PYTHON)" || { echo "Python 3.12 not found: install it or pass PYTHON=/path/to/python3.12"; exit 1; }
@@ -30,6 +30,13 @@ lint: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_convert.py
 	$(BIN)/python benchmarks/bench_windows.py
+	$(BIN)/python benchmarks/bench_cql.py
+	$(BIN)/python benchmarks/bench_bc_wall.py
+	$(BIN)/python benchmarks/bench_env_speed.py
+
+# The learning-sanity runs (about 30-45 minutes on 2 cores); results in learning_output/.
+learning: $(STAMP)
+	HF_HUB_OFFLINE=1 $(BIN)/python benchmarks/bench_learning.py --out learning_output
 
 clean:
-	rm -rf $(VENV) build dist *.egg-info demo_output
+	rm -rf $(VENV) build dist *.egg-info demo_output learning_output
