@@ -198,9 +198,18 @@ def plot(runs: list[Run], results: list[dict], path: Path) -> None:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(8, 4))
-    for run, res in zip(runs, results, strict=True):
+    # Several runs sit at 1.0: shrinking markers of different shapes keep each one visible.
+    markers = "osD^vx"
+    for i, (run, res) in enumerate(zip(runs, results, strict=True)):
         steps, success = zip(*res["evals"], strict=True)
-        ax.plot(steps, success, marker="o", label=f"{run.policy} on {run.data.name}")
+        ax.plot(
+            steps,
+            success,
+            marker=markers[i % len(markers)],
+            markersize=11 - 1.3 * i,
+            markerfacecolor="none",
+            label=f"{run.policy} on {run.data.name}",
+        )
     ax.set_xlabel("training step")
     ax.set_ylabel("success rate")
     ax.set_ylim(-0.02, 1.02)
