@@ -66,6 +66,9 @@ class MallInfo2(ctypes.Structure):
 
 
 libc = ctypes.CDLL("libc.so.6")
+if not hasattr(libc, "mallinfo2"):  # glibc < 2.33
+    print("no-mallinfo2")
+    sys.exit(0)
 libc.mallinfo2.restype = MallInfo2
 if sys.argv[1] == "retain":
     assert retain_freed_cpu_memory()
@@ -82,6 +85,8 @@ def test_retained_cpu_memory_keeps_a_freed_activation_for_reuse():
         out = subprocess.run(
             [sys.executable, "-c", RETENTION_PROBE, mode], capture_output=True, text=True, check=True
         )
+        if "no-mallinfo2" in out.stdout:
+            pytest.skip("glibc without mallinfo2")
         arena, free = out.stdout.split()
         return int(arena), int(free)
 
