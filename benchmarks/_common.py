@@ -1,14 +1,19 @@
-"""Shared bits of the benchmarks: quiet-machine check, medians and a plain table."""
+"""Shared bits of the benchmarks: quiet-machine check, medians, a plain table, and the project's CLIs."""
 
 from __future__ import annotations
 
 import contextlib
 import os
 import statistics
+import subprocess
+import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from pathlib import Path
 
 import psutil
+
+BIN = Path(sys.executable).parent
 
 
 def other_cpu_percent(interval: float = 0.5) -> float:
@@ -45,3 +50,51 @@ def table(rows: list[list[str]], header: list[str]) -> str:
     widths = [max(len(str(x)) for x in col) for col in zip(header, *rows, strict=True)]
     line = lambda cells: "  ".join(str(c).rjust(w) for c, w in zip(cells, widths, strict=True))  # noqa: E731
     return "\n".join([line(header), line(["-" * w for w in widths]), *map(line, rows)])
+
+
+def run_cli(args: list[str], log: Path | None = None) -> None:
+    """Run one of the project's CLIs offline; on failure exit naming it, with its log or output's tail."""
+    env = {**os.environ, "HF_HUB_OFFLINE": "1", "WANDB_MODE": "disabled"}
+    if log is None:
+        proc = subprocess.run(args, env=env, capture_output=True, text=True, check=False)
+        detail = proc.stderr[-4000:]
+    else:
+        log.parent.mkdir(parents=True, exist_ok=True)
+        with log.open("w") as f:
+            proc = subprocess.run(args, env=env, stdout=f, stderr=subprocess.STDOUT, check=False)
+        detail = f"see {log}"
+    if proc.returncode != 0:
+        raise SystemExit(f"{Path(args[0]).name} failed (exit {proc.returncode}): {detail}")
+
+
+def make_demo_dataset(
+    root: Path,
+    repo_id: str,
+    task: str,
+    demonstrator: str,
+    num_demos: int,
+    obs_types: Sequence[str] = (),
+    log_dir: Path | None = None,
+) -> Path:
+    """Scripted demos (seed 0, written to `root`.hdf5) converted to a LeRobotDataset at `root`."""
+    demos = root.with_suffix(".hdf5")
+    demos.parent.mkdir(parents=True, exist_ok=True)
+    demos_log = log_dir / f"{root.name}.log" if log_dir else None
+    convert_log = log_dir / f"{root.name}.convert.log" if log_dir else None
+    run_cli(
+        [
+            str(BIN / "lerobot-histcql-demos"),
+            *("--task", task, "--demonstrator", demonstrator, "--num-demos", str(num_demos)),
+            *("--seed", "0", "--out", str(demos), "--no-progress"),
+        ],
+        demos_log,
+    )
+    run_cli(
+        [
+            str(BIN / "lerobot-histcql-convert"),
+            *("teleop", str(demos), "--repo-id", repo_id, "--root", str(root)),
+            *(("--obs-types", ",".join(obs_types)) if obs_types else ()),
+        ],
+        convert_log,
+    )
+    return root

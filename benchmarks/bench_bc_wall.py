@@ -14,25 +14,16 @@ run, and the ratio.
 from __future__ import annotations
 
 import argparse
-import os
-import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import BIN, make_demo_dataset, run_cli  # noqa: E402
 from bench_cql import timed_block  # noqa: E402
 
-BIN = Path(sys.executable).parent
 REPO = "bench/open_drawer_machine"
-
-
-def _run(args: list[str], cwd: Path) -> None:
-    env = {**os.environ, "HF_HUB_OFFLINE": "1", "WANDB_MODE": "disabled"}
-    proc = subprocess.run(args, cwd=cwd, env=env, capture_output=True, text=True, check=False)
-    if proc.returncode != 0:
-        raise SystemExit(f"{args[0]} failed:\n{proc.stderr[-4000:]}")
 
 
 def main() -> None:
@@ -48,35 +39,7 @@ def main() -> None:
     work = Path(tempfile.mkdtemp(prefix="bench_bc_"))
     root = args.root
     if root is None:
-        demos = work / "demos.hdf5"
-        _run(
-            [
-                str(BIN / "lerobot-histcql-demos"),
-                "--task",
-                "OpenDrawer-v0",
-                "--demonstrator",
-                "machine",
-                "--num-demos",
-                str(args.demos),
-                "--out",
-                str(demos),
-                "--no-progress",
-            ],
-            work,
-        )
-        root = work / "dataset"
-        _run(
-            [
-                str(BIN / "lerobot-histcql-convert"),
-                "teleop",
-                str(demos),
-                "--repo-id",
-                REPO,
-                "--root",
-                str(root),
-            ],
-            work,
-        )
+        root = make_demo_dataset(work / "dataset", REPO, "OpenDrawer-v0", "machine", args.demos)
     common = [
         f"--dataset.repo_id={REPO}",
         f"--dataset.root={root}",
@@ -104,7 +67,7 @@ def main() -> None:
     for name, cmd in runs.items():
         res: dict = {}
         with timed_block(res):
-            _run(cmd, work)
+            run_cli(cmd)
         results[name] = res
         print(
             f"{name:<24}{res['wall_s']:>8.1f} s   other processes {res['other_cpu_pct']:.0f}% CPU", flush=True

@@ -23,17 +23,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import subprocess
 import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import table  # noqa: E402
+from _common import BIN, make_demo_dataset, run_cli, table  # noqa: E402
 
-BIN = Path(sys.executable).parent
 CPU_CQL = [
     "--policy.actor_layer_dims=[128,128]",
     "--policy.critic_layer_dims=[128,128]",
@@ -114,39 +111,19 @@ RUNS = [
 ]
 
 
-def _run(args: list[str], log: Path) -> None:
-    env = {**os.environ, "HF_HUB_OFFLINE": "1", "WANDB_MODE": "disabled"}
-    with log.open("w") as f:
-        proc = subprocess.run(args, env=env, stdout=f, stderr=subprocess.STDOUT, check=False)
-    if proc.returncode != 0:
-        raise SystemExit(f"{Path(args[0]).name} failed (exit {proc.returncode}); see {log}")
-
-
 def make_dataset(data: Data, out: Path) -> Path:
     root = out / "datasets" / data.name
     if root.exists():
         return root
-    demos = out / "datasets" / f"{data.name}.hdf5"
-    demos.parent.mkdir(parents=True, exist_ok=True)
-    log = out / "logs" / f"{data.name}.log"
-    log.parent.mkdir(parents=True, exist_ok=True)
-    _run(
-        [
-            str(BIN / "lerobot-histcql-demos"),
-            *("--task", data.task, "--demonstrator", data.demonstrator),
-            *("--num-demos", str(data.num_demos), "--seed", "0", "--out", str(demos), "--no-progress"),
-        ],
-        log,
+    return make_demo_dataset(
+        root,
+        f"sanity/{data.name}",
+        data.task,
+        data.demonstrator,
+        data.num_demos,
+        data.obs_types,
+        out / "logs",
     )
-    _run(
-        [
-            str(BIN / "lerobot-histcql-convert"),
-            *("teleop", str(demos), "--repo-id", f"sanity/{data.name}", "--root", str(root)),
-            *("--obs-types", ",".join(data.obs_types)),
-        ],
-        log.with_suffix(".convert.log"),
-    )
-    return root
 
 
 def train(run: Run, root: Path, out: Path, eval_episodes: int) -> dict:
@@ -154,7 +131,7 @@ def train(run: Run, root: Path, out: Path, eval_episodes: int) -> dict:
     if out_dir.exists():  # lerobot-histcql-train refuses an existing output folder without --resume
         raise SystemExit(f"{out_dir} exists; remove it or pick another --out")
     start = time.perf_counter()
-    _run(
+    run_cli(
         [
             str(BIN / "lerobot-histcql-train"),
             f"--dataset.repo_id=sanity/{run.data.name}",

@@ -106,7 +106,7 @@ def validation_loss(
     return float(total / max(len(data), 1))
 
 
-def _env_eval(cfg, policy, preprocessor, postprocessor, step: int) -> dict:
+def _env_eval(cfg, policy, preprocessor, postprocessor) -> dict:
     from lerobot.envs import close_envs, make_env, make_env_pre_post_processors
     from lerobot.scripts.lerobot_eval import eval_policy_all
 
@@ -279,7 +279,7 @@ def train(cfg: TrainPipelineConfig, argv: list[str] | None = None) -> dict:
             and cfg.env_eval_freq > 0
             and (step % cfg.env_eval_freq == 0 or step == cfg.steps)
         ):
-            ev = _env_eval(cfg, policy, preprocessor, postprocessor, step)
+            ev = _env_eval(cfg, policy, preprocessor, postprocessor)
             max_success = ev["success_rate"] if max_success is None else max(max_success, ev["success_rate"])
             record |= {f"eval/{k}": v for k, v in ev.items()} | {"eval/max_success_rate": max_success}
             maybe_update_best("eval/success_rate", ev["success_rate"], step)
