@@ -19,8 +19,12 @@ def cli_env() -> dict[str, str]:
     return {**os.environ, "HF_HUB_OFFLINE": "1", "WANDB_MODE": "disabled", "TQDM_MININTERVAL": "5"}
 
 
-def run_cli(args: list[str], cwd: Path, timeout: int = 300) -> subprocess.CompletedProcess:
-    """Run a CLI to completion; a failure shows the tail of its output."""
-    proc = subprocess.run(args, cwd=cwd, env=cli_env(), capture_output=True, text=True, timeout=timeout)
+def run_cli(
+    args: list[str], cwd: Path, timeout: int = 300, env: dict[str, str] | None = None
+) -> subprocess.CompletedProcess:
+    """Run a CLI to completion (`env` overrides entries of `cli_env()`); a failure shows its output's tail."""
+    proc = subprocess.run(
+        args, cwd=cwd, env={**cli_env(), **(env or {})}, capture_output=True, text=True, timeout=timeout
+    )
     assert proc.returncode == 0, f"{args[0]} failed:\n{proc.stdout[-3000:]}\n{proc.stderr[-6000:]}"
     return proc

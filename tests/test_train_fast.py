@@ -58,7 +58,9 @@ ENV = [
 ]
 
 
-def _fast(root: Path, out: Path, *extra: str) -> subprocess.CompletedProcess:
+def _fast(
+    root: Path, out: Path, *extra: str, env: dict[str, str] | None = None
+) -> subprocess.CompletedProcess:
     return run_cli(
         [
             str(BIN / "lerobot-histcql-train"),
@@ -69,6 +71,7 @@ def _fast(root: Path, out: Path, *extra: str) -> subprocess.CompletedProcess:
             *extra,
         ],
         out.parent,
+        env=env,
     )
 
 
@@ -229,11 +232,9 @@ def test_env_with_another_composition_fails_naming_the_dimension(machine_dataset
 def test_fast_trainer_logs_to_wandb_when_asked(machine_dataset, tmp_path):
     """`--wandb.enable=true` (offline here): the run's metrics reach wandb's own run log."""
     out = tmp_path / "wandb_run"
-    args = [
-        str(BIN / "lerobot-histcql-train"),
-        f"--dataset.repo_id={REPO}",
-        f"--dataset.root={machine_dataset}",
-        "--policy.device=cpu",
+    _fast(
+        machine_dataset,
+        out,
         *TINY_CQL_EXT,
         "--steps=4",
         "--log_freq=2",
@@ -242,11 +243,8 @@ def test_fast_trainer_logs_to_wandb_when_asked(machine_dataset, tmp_path):
         "--wandb.enable=true",
         "--wandb.mode=offline",
         "--wandb.project=histcql-test",
-        f"--output_dir={out}",
-    ]
-    env = {**cli_env(), "WANDB_MODE": "offline", "WANDB_DIR": str(tmp_path)}
-    proc = subprocess.run(args, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, proc.stderr[-4000:]
+        env={"WANDB_MODE": "offline", "WANDB_DIR": str(tmp_path)},
+    )
     logs = list(out.glob("wandb/offline-run-*/run-*.wandb"))
     assert len(logs) == 1, f"no offline wandb run under {out}: {sorted(p.name for p in out.rglob('*'))[:20]}"
     assert b"train/td_loss" in logs[0].read_bytes()
