@@ -4,19 +4,28 @@ PYTHON ?= $(shell command -v python3.12 >/dev/null 2>&1 && python3.12 -c 'import
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+# Exact versions of every dependency (CI, benchmarks and committed results); `make lock` refreshes it.
+LOCK := requirements/lock.txt
 export HF_HUB_OFFLINE ?= 1
 
-.PHONY: install demo test lint bench learning clean
+.PHONY: install lock demo test lint bench learning clean
 
 $(BIN)/python:
 	@test -n "$(PYTHON)" || { echo "Python 3.12 not found: install it or pass PYTHON=/path/to/python3.12"; exit 1; }
 	$(PYTHON) -m venv $(VENV)
 
-$(STAMP): pyproject.toml | $(BIN)/python
-	$(BIN)/pip install -e ".[test]"
+$(STAMP): pyproject.toml $(LOCK) | $(BIN)/python
+	$(BIN)/pip install -c $(LOCK) -e ".[test,robomimic]"
 	touch $(STAMP)
 
 install: $(STAMP)
+
+# Resolve pyproject.toml's ranges afresh in a scratch venv and write the exact versions to the lock.
+lock: | $(BIN)/python
+	rm -rf .venv-lock && $(PYTHON) -m venv .venv-lock
+	.venv-lock/bin/pip install ".[test,robomimic]"
+	.venv-lock/bin/pip freeze --exclude-editable | grep -v '^lerobot_policy_histcql' > $(LOCK)
+	rm -rf .venv-lock
 
 demo: $(STAMP)
 	$(BIN)/python examples/demo.py
@@ -39,4 +48,4 @@ learning: $(STAMP)
 	HF_HUB_OFFLINE=1 $(BIN)/python benchmarks/bench_learning.py --out learning_output
 
 clean:
-	rm -rf $(VENV) build dist *.egg-info demo_output learning_output
+	rm -rf $(VENV) .venv-lock build dist *.egg-info demo_output learning_output
