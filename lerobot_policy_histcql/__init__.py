@@ -6,5 +6,5 @@ lerobot-histcql adds: the policy types bc, bc_rnn, cql, cql_ext and cql_rnn, and
 config (`--env.type=grasp`).
 """
 
-import lerobot_histcql.env_config  # noqa: F401
+import lerobot_histcql.envs.grasp  # noqa: F401
 import lerobot_histcql.policies  # noqa: F401

@@ -9,7 +9,7 @@ import torch
 from histcql_helpers import make_policy, window_batch
 from torch.distributions import Independent, Normal, TanhTransform, TransformedDistribution
 
-from lerobot_histcql.cql import bellman_target
+from lerobot_histcql.cql_objective import bellman_target
 
 
 def _warm_up(policy, steps: int = 3, seed: int = 1) -> None:

@@ -12,7 +12,7 @@ from lerobot.envs.factory import make_env
 from lerobot.envs.utils import env_to_policy_features, preprocess_observation
 from lerobot.utils.constants import OBS_ENV_STATE, OBS_STATE
 
-import lerobot_histcql.env_config  # noqa: F401  (registers `grasp`)
+import lerobot_histcql.envs.grasp  # noqa: F401  (registers `grasp`)
 
 
 def test_registered_choice_and_features() -> None:

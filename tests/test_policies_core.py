@@ -13,7 +13,7 @@ from lerobot.policies.factory import get_policy_class, make_policy, make_pre_pos
 from lerobot.processor import TransitionKey
 
 import lerobot_histcql.policies  # noqa: F401
-from lerobot_histcql.policies.common import FeatureMismatchError
+from lerobot_histcql.feature_names import FeatureMismatchError
 
 TYPES = ["bc", "bc_rnn", "cql", "cql_ext", "cql_rnn"]
 REPO = "test/synthetic"
@@ -219,7 +219,7 @@ def test_env_composition_mismatch_names_the_first_differing_dimension(dataset_ro
 def test_one_dimensional_features_keep_their_axis():
     from lerobot.processor import create_transition
 
-    from lerobot_histcql.policies.common import RestoreFeatureDimsStep
+    from lerobot_histcql.policies.processors import RestoreFeatureDimsStep
 
     step = RestoreFeatureDimsStep({"observation.environment_state": 1, "observation.state": 5})
 
@@ -249,7 +249,7 @@ def test_env_attached_names_are_checked_at_rollout(policy_type, dataset_root):
     """Same sizes, other composition: the env's pre-processor attaches its names, the policy refuses."""
     from lerobot.processor import PolicyProcessorPipeline
 
-    from lerobot_histcql.policies.common import AttachFeatureNamesStep
+    from lerobot_histcql.feature_names import AttachFeatureNamesStep
 
     policy, pre, post, _ = _setup(policy_type, dataset_root)
     frame = _frame(LeRobotDataset(REPO, root=dataset_root), 0)

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 from lerobot.configs import PreTrainedConfig
 
-from lerobot_histcql.policies.common import HistcqlConfig
+from lerobot_histcql.policies.config import HistcqlConfig
 
 
 @PreTrainedConfig.register_subclass("bc")

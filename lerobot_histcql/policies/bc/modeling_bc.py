@@ -10,13 +10,12 @@ from lerobot.utils.constants import ACTION
 from torch import Tensor
 
 from lerobot_histcql.networks import ActionHead, mlp, mlp_out_dim
-from lerobot_histcql.policies.bc.configuration_bc import BCConfig
-from lerobot_histcql.policies.common import (
-    check_observation_shapes,
+from lerobot_histcql.policies.batch import (
     concat_observations,
     metrics,
     single_param_group,
 )
+from lerobot_histcql.policies.bc.configuration_bc import BCConfig
 
 
 class BCPolicy(PreTrainedPolicy):
@@ -54,7 +53,7 @@ class BCPolicy(PreTrainedPolicy):
     @torch.no_grad()
     def select_action(self, batch: dict[str, Tensor], **kwargs: Any) -> Tensor:
         """Deterministic action in [-1, 1] (the mean of the most probable mode for gaussian / gmm)."""
-        check_observation_shapes(self.config, batch)
+        self.config.check_observation_shapes(batch)
         return self.head.act(self.trunk(concat_observations(batch, self.obs_keys)))
 
     @torch.no_grad()

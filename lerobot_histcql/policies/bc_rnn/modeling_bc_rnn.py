@@ -10,14 +10,13 @@ from lerobot.utils.constants import ACTION
 from torch import Tensor
 
 from lerobot_histcql.networks import ActionHead, RNNEncoder, mlp, mlp_out_dim
-from lerobot_histcql.policies.bc_rnn.configuration_bc_rnn import BCRNNConfig
-from lerobot_histcql.policies.common import (
+from lerobot_histcql.policies.batch import (
     batch_window,
-    check_observation_shapes,
     concat_observations,
     metrics,
     single_param_group,
 )
+from lerobot_histcql.policies.bc_rnn.configuration_bc_rnn import BCRNNConfig
 
 
 class BCRNNPolicy(PreTrainedPolicy):
@@ -66,7 +65,7 @@ class BCRNNPolicy(PreTrainedPolicy):
     @torch.no_grad()
     def select_action(self, batch: dict[str, Tensor], **kwargs: Any) -> Tensor:
         """One step of the RNN with the carried hidden state; reset every `rnn_horizon` steps."""
-        check_observation_shapes(self.config, batch)
+        self.config.check_observation_shapes(batch)
         horizon = self.config.rnn_horizon
         if horizon > 0 and self._steps % horizon == 0:
             self._state = None

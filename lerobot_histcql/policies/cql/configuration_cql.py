@@ -1,4 +1,4 @@
-"""Configuration of the `cql` policy type: CQL(H) with robomimic's semantics (see `lerobot_histcql.cql`).
+"""Configuration of the `cql` policy type: CQL(H) with robomimic's semantics (see `lerobot_histcql.cql_objective`).
 
 Names follow robomimic's CQL config; defaults are the thesis' Table A.1 for human gym-grasp data, read as
 robomimic implements them: "Critic Action Samples 1" is `num_action_samples` (the TD backup), the
@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 from lerobot.configs import PreTrainedConfig
 
-from lerobot_histcql.policies.common import HistcqlConfig
+from lerobot_histcql.policies.config import HistcqlConfig
 
 
 @PreTrainedConfig.register_subclass("cql")

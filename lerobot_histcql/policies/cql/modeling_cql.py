@@ -2,7 +2,7 @@
 
 `CQLPolicy` is also the base of `cql_ext` and `cql_rnn`: those override only how a batch is turned into
 encoder inputs (`_transitions`), which encoders are built (`_make_encoders`) and what the actor reads at
-rollout (`_rollout_actor_input`). The loss itself is `lerobot_histcql.cql.CQLAgent.loss`.
+rollout (`_rollout_actor_input`). The loss itself is `lerobot_histcql.cql_objective.CQLAgent.loss`.
 """
 
 from __future__ import annotations
@@ -15,11 +15,10 @@ from lerobot.utils.constants import ACTION, DONE, REWARD, TRUNCATED
 from torch import Tensor, nn
 
 from lerobot_histcql.cpu_memory import retain_freed_cpu_memory
-from lerobot_histcql.cql import CQLAgent, CQLBatch
+from lerobot_histcql.cql_objective import CQLAgent, CQLBatch
 from lerobot_histcql.networks import IdentityEncoder
-from lerobot_histcql.policies.common import (
+from lerobot_histcql.policies.batch import (
     batch_scalar,
-    check_observation_shapes,
     concat_observations,
     metrics,
 )
@@ -100,7 +99,7 @@ class CQLPolicy(PreTrainedPolicy):
     @torch.no_grad()
     def select_action(self, batch: dict[str, Tensor], **kwargs: Any) -> Tensor:
         """Deterministic action (tanh of the actor's mean) in [-1, 1]; the post-processor rescales it."""
-        check_observation_shapes(self.config, batch)
+        self.config.check_observation_shapes(batch)
         obs = concat_observations(batch, self.obs_keys)
         return self.agent.act(self._rollout_actor_input(obs))
 

@@ -1,7 +1,7 @@
 """Pre/post-processors of the `cql` policy type (the package's shared normalisation pipelines)."""
 
-from lerobot_histcql.policies.common import make_histcql_pre_post_processors
 from lerobot_histcql.policies.cql.configuration_cql import CQLConfig
+from lerobot_histcql.policies.processors import make_histcql_pre_post_processors
 
 
 def make_cql_pre_post_processors(config: CQLConfig, dataset_stats=None):

@@ -5,11 +5,12 @@ from __future__ import annotations
 from lerobot.utils.constants import ACTION
 from torch import Tensor, nn
 
-from lerobot_histcql.cql import CQLBatch
+from lerobot_histcql.cql_objective import CQLBatch
 from lerobot_histcql.networks import StackEncoder
-from lerobot_histcql.policies.common import HistoryBuffer, concat_observations
+from lerobot_histcql.policies.batch import concat_observations
 from lerobot_histcql.policies.cql.modeling_cql import CQLPolicy
 from lerobot_histcql.policies.cql_ext.configuration_cql_ext import CQLExtConfig
+from lerobot_histcql.policies.rollout_history import HistoryBuffer
 
 
 class CQLExtPolicy(CQLPolicy):

@@ -8,11 +8,12 @@ import torch
 from lerobot.utils.constants import ACTION, REWARD
 from torch import Tensor, nn
 
-from lerobot_histcql.cql import CQLBatch
+from lerobot_histcql.cql_objective import CQLBatch
 from lerobot_histcql.networks import EnsembleRNNEncoder, IdentityEncoder, RNNEncoder
-from lerobot_histcql.policies.common import HistoryBuffer, batch_window, concat_observations
+from lerobot_histcql.policies.batch import batch_window, concat_observations
 from lerobot_histcql.policies.cql.modeling_cql import CQLPolicy
 from lerobot_histcql.policies.cql_rnn.configuration_cql_rnn import CQLRNNConfig
+from lerobot_histcql.policies.rollout_history import HistoryBuffer
 
 
 class CQLRNNPolicy(CQLPolicy):

@@ -1,8 +1,9 @@
-"""CQL(H) with robomimic's semantics, written once for cql, cql_ext and cql_rnn.
+"""The CQL(H) objective with robomimic's semantics, written once for cql, cql_ext and cql_rnn.
 
 The three policy types differ only in what the actor and the critics read (the current observation, a
 stacked window, or an RNN over (o, a_prev, r_prev) steps). They hand `CQLAgent.loss` a `CQLBatch` of
-already-encoded inputs, and the loss below reads top to bottom:
+already-encoded inputs. One method per loss term, in this order: `critic_loss` (steps 1-4),
+`cql_weight_loss` (4), `actor_loss` (5), `temperature_loss` (6):
 
   1. Bellman target, deterministic backup:  y = r + (1 - d) * gamma * min_i Q'_i(s', a'),  a' ~ pi(.|s')
   2. TD error per critic:                   L_TD,i = E[(Q_i(s, a) - y)^2]   (masked where no target exists)
@@ -191,17 +192,41 @@ class CQLAgent(nn.Module):
         return terms["actor"] + terms["critic"] + terms["cql_weight"] + terms["entropy"], info
 
     def loss_terms(self, b: CQLBatch) -> tuple[dict[str, Tensor], dict[str, Tensor]]:
-        """The four losses, each of whose gradients reaches only its own parameters, and logging info."""
+        """The four losses, each of whose gradients reaches only its own parameters, and logging info.
+
+        The actor's output at s and the critics' embedding of s are computed once and shared: the actor
+        loss reads them with gradients, the critic loss reads detached policy samples.
+        """
+        mean, std = self.actor(self.actor_encoder(b.actor_obs))
+        pi_action, pi_log_prob = TanhGaussianActor.sample(mean, std)  # reparameterised: grads reach the actor
+        z = self.critic_encoder(b.critic_obs)
+        critic_loss, cql_term, info = self.critic_loss(b, z, mean.detach(), std.detach())
+        actor_loss, q_pi = self.actor_loss(b, z.detach(), pi_action, pi_log_prob, mean, std)
+        terms = {
+            "actor": actor_loss,
+            "critic": critic_loss,
+            "cql_weight": self.cql_weight_loss(cql_term),
+            "entropy": self.temperature_loss(pi_log_prob),
+        }
+        info |= {
+            "q_policy": q_pi.mean().detach(),
+            "actor_loss": actor_loss.detach(),
+            "alpha": self.log_alpha.exp().detach(),
+            "entropy": -pi_log_prob.mean().detach(),
+        }
+        return terms, info
+
+    def critic_loss(
+        self, b: CQLBatch, z: Tensor, mean: Tensor, std: Tensor
+    ) -> tuple[Tensor, Tensor, dict[str, Tensor]]:
+        """Steps (1)-(4) for the critics: TD error plus the weighted CQL(H) gap, summed over critics.
+
+        `z` is the critics' embedding of s; `mean`, `std` the (detached) actor output at s. Returns the
+        loss, the per-critic CQL term (for the weight's own loss) and logging info.
+        """
         cfg = self.cfg
         n = cfg.num_random_actions
-        alpha = self.log_alpha.exp()
-        cql_weight = self.log_cql_weight.exp().clamp(0.0, CQL_WEIGHT_MAX)
         sample = TanhGaussianActor.sample
-
-        # The actor at s: one reparameterised sample for the actor loss (gradients reach the actor).
-        mean, std = self.actor(self.actor_encoder(b.actor_obs))
-        pi_action, pi_log_prob = sample(mean, std)
-
         with torch.no_grad():
             next_mean, next_std = self.actor(self.actor_encoder(b.actor_next_obs))
             # (1) Bellman target with the target critics; robomimic takes the max over several backup
@@ -210,16 +235,15 @@ class CQLAgent(nn.Module):
             q_next_target = self.critic_target(self.critic_target_encoder(b.critic_next_obs), backup_actions)
             q_next_target = q_next_target.max(-1).values.min(0).values
             if not cfg.deterministic_backup and cfg.num_action_samples == 1:
-                q_next_target = q_next_target - alpha * backup_log_prob[:, 0]
+                q_next_target = q_next_target - self.log_alpha.exp() * backup_log_prob[:, 0]
             y = bellman_target(b.reward, b.done, q_next_target, cfg.discount)
             # CQL samples: uniform, pi(.|s) and pi(.|s'); their log-densities are constants for the critics.
             bsz, a_dim = b.action.shape
             rand_actions = b.action.new_empty(bsz, n, a_dim).uniform_(-1.0, 1.0)
-            curr_actions, curr_log_prob = sample(mean.detach(), std.detach(), n)
+            curr_actions, curr_log_prob = sample(mean, std, n)
             next_actions, next_log_prob = sample(next_mean, next_std, n)
 
-        # Critics: the data action and the 3N CQL actions for every state, in one batched evaluation.
-        z = self.critic_encoder(b.critic_obs)
+        # The data action and the 3N CQL actions for every state, in one batched critic evaluation.
         candidates = torch.cat([b.action.unsqueeze(1), rand_actions, curr_actions, next_actions], dim=1)
         q_all = self.critic(z, candidates)  # [E, B, 1 + 3N]
         q_data = q_all[..., 0]
@@ -233,48 +257,49 @@ class CQLAgent(nn.Module):
         )
         td_loss = masked_mean(td_err, b.td_mask)  # [E]
 
-        # (3) CQL(H) gap per critic and (4) its Lagrangian weight.
+        # (3) CQL(H) gap per critic, weighted by the (detached) Lagrangian weight of (4).
         gap = cql_gap(q_data, q_rand, q_curr, q_next, curr_log_prob, next_log_prob, self.action_dim)
         cql_term = cfg.min_q_weight * gap - self.target_q_gap  # [E]
-        critic_loss = td_loss.sum() + (cql_weight.detach() * cql_term).sum()
-        cql_weight_loss = (
-            -(cql_weight * cql_term.detach()).mean()
-            if self.automatic_cql_tuning
-            else torch.zeros((), device=q_all.device)
-        )
-
-        # (5) Actor: the critics with detached weights and a detached embedding, so only the actor moves.
-        q_pi = self.critic(z.detach(), pi_action, detach_params=True).min(0).values  # [B]
-        if cfg.bc_start_steps > 0:
-            use_bc = (self.num_updates < cfg.bc_start_steps).to(q_pi.dtype)
-            q_pi = use_bc * TanhGaussianActor.log_prob(mean, std, b.action) + (1.0 - use_bc) * q_pi
-        actor_loss = (alpha.detach() * pi_log_prob - q_pi).mean()
-
-        # (6) Temperature towards the target entropy.
-        alpha_loss = (
-            -(self.log_alpha * (pi_log_prob.detach() + self.target_entropy)).mean()
-            if self.automatic_entropy_tuning
-            else torch.zeros((), device=q_all.device)
-        )
-
-        terms = {
-            "actor": actor_loss,
-            "critic": critic_loss,
-            "cql_weight": cql_weight_loss,
-            "entropy": alpha_loss,
-        }
+        loss = td_loss.sum() + (self.cql_weight.detach() * cql_term).sum()
         info = {
             "td_loss": td_loss.mean().detach(),
             "cql_gap": gap.mean().detach(),
             "q_data": q_data.mean().detach(),
-            "q_policy": q_pi.mean().detach(),
             "q_target": y.mean(),
-            "actor_loss": actor_loss.detach(),
-            "alpha": alpha.detach(),
-            "cql_weight": cql_weight.detach(),
-            "entropy": -pi_log_prob.mean().detach(),
+            "cql_weight": self.cql_weight.detach(),
         }
-        return terms, info
+        return loss, cql_term.detach(), info
+
+    def cql_weight_loss(self, cql_term: Tensor) -> Tensor:
+        """(4) The Lagrange multiplier w rises while the gap exceeds `target_q_gap`: L_w = -w * term."""
+        if not self.automatic_cql_tuning:
+            return torch.zeros((), device=cql_term.device)
+        return -(self.cql_weight * cql_term).mean()
+
+    def actor_loss(
+        self, b: CQLBatch, z: Tensor, pi_action: Tensor, pi_log_prob: Tensor, mean: Tensor, std: Tensor
+    ) -> tuple[Tensor, Tensor]:
+        """(5) SAC actor loss at a reparameterised sample a~ ~ pi(.|s); returns the loss and the Q used.
+
+        `z` is the detached critic embedding and the critics' weights are detached, so only the actor
+        moves. During `bc_start_steps` Q is replaced by log pi(a_data|s) (`mean`, `std`: the actor at s).
+        """
+        q_pi = self.critic(z, pi_action, detach_params=True).min(0).values  # [B]
+        if self.cfg.bc_start_steps > 0:
+            use_bc = (self.num_updates < self.cfg.bc_start_steps).to(q_pi.dtype)
+            q_pi = use_bc * TanhGaussianActor.log_prob(mean, std, b.action) + (1.0 - use_bc) * q_pi
+        return (self.log_alpha.exp().detach() * pi_log_prob - q_pi).mean(), q_pi
+
+    def temperature_loss(self, pi_log_prob: Tensor) -> Tensor:
+        """(6) alpha towards the target entropy: L_alpha = -E[log alpha * (log pi + target_entropy)]."""
+        if not self.automatic_entropy_tuning:
+            return torch.zeros((), device=pi_log_prob.device)
+        return -(self.log_alpha * (pi_log_prob.detach() + self.target_entropy)).mean()
+
+    @property
+    def cql_weight(self) -> Tensor:
+        """w = clamp(exp(log w), 0, 1e6)."""
+        return self.log_cql_weight.exp().clamp(0.0, CQL_WEIGHT_MAX)
 
     # ---- acting --------------------------------------------------------------------------------------
 

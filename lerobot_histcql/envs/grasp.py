@@ -83,7 +83,7 @@ class GraspEnvConfig(EnvConfig):
         an observation composed differently from its training data, even one of the same size."""
         from lerobot.processor import PolicyProcessorPipeline
 
-        from lerobot_histcql.policies.common import AttachFeatureNamesStep
+        from lerobot_histcql.feature_names import AttachFeatureNamesStep
 
         return PolicyProcessorPipeline(
             steps=[AttachFeatureNamesStep(self.feature_names)]

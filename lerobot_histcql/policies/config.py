@@ -1,0 +1,142 @@
+"""`HistcqlConfig`: the base of this package's policy configs (not a policy type itself).
+
+Inputs: every low-dimensional `observation.*` feature (FeatureType STATE or ENV), concatenated in the
+order of `config.input_features` (the dataset's feature order, e.g. `observation.state` then
+`observation.environment_state`), after the pre-processor normalised each by its mean and std. Actions
+are mapped to [-1, 1] by MIN_MAX (the tanh actor's range) and back by the post-processor.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from lerobot.configs import FeatureType, NormalizationMode, PreTrainedConfig
+from lerobot.optim import AdamConfig
+
+from lerobot_histcql.feature_names import (
+    FEATURE_NAMES_KEY,
+    FeatureMismatchError,
+    check_feature_names,
+    names_list,
+)
+
+LOW_DIM_TYPES = (FeatureType.STATE, FeatureType.ENV)
+
+
+@dataclass
+class HistcqlConfig(PreTrainedConfig):
+    """Base of this package's policy configs.
+
+    Args:
+        push_to_hub: False, so offline training needs no Hub flags (LeRobot's base default is True).
+        normalization_mapping: observations by mean/std (the thesis' largest single gain), actions to
+            [-1, 1] by min/max.
+        input_feature_names: per-dimension names of each input feature, copied from the dataset when the
+            policy is made; used to reject an env whose observation composition differs.
+        grad_clip_norm: gradient clipping for `lerobot-train` (0: none, as in the thesis).
+    """
+
+    push_to_hub: bool = False
+    normalization_mapping: dict[str, NormalizationMode] = field(
+        default_factory=lambda: {
+            "STATE": NormalizationMode.MEAN_STD,
+            "ENV": NormalizationMode.MEAN_STD,
+            "ACTION": NormalizationMode.MIN_MAX,
+        }
+    )
+    input_feature_names: dict[str, list[str]] = field(default_factory=dict)
+    grad_clip_norm: float = 0.0
+
+    # ---- LeRobot hooks -------------------------------------------------------------------------------
+
+    def set_dataset_feature_metadata(self, features: dict[str, dict]) -> None:
+        """Called by LeRobot's `make_policy` with the dataset's features: keep the dimension names."""
+        self.input_feature_names = {
+            key: names_list(features[key].get("names"), int(ft.shape[-1]))
+            for key, ft in (self.input_features or {}).items()
+            if key in features and ft.type in LOW_DIM_TYPES
+        }
+
+    def validate_features(self) -> None:
+        if self.image_features:
+            raise ValueError(
+                f"{self.type} reads low-dimensional observations only; got images {list(self.image_features)}"
+            )
+        if not self.observation_keys:
+            raise ValueError(f"{self.type} needs at least one low-dimensional `observation.*` input feature.")
+        if self.action_feature is None:
+            raise ValueError(f"{self.type} needs an `action` output feature.")
+
+    def get_optimizer_preset(self) -> AdamConfig:
+        # Learning rates live in the parameter groups of `get_optim_params`; this lr is only a default.
+        return AdamConfig(lr=self.preset_lr, weight_decay=0.0, grad_clip_norm=self.grad_clip_norm)
+
+    def get_scheduler_preset(self) -> None:
+        return None
+
+    @property
+    def preset_lr(self) -> float:
+        return 1e-4
+
+    # Windows default to the current frame only; the history-aware types override what they read.
+    @property
+    def observation_delta_indices(self) -> list[int] | None:
+        return None
+
+    @property
+    def action_delta_indices(self) -> list[int] | None:
+        return None
+
+    @property
+    def reward_delta_indices(self) -> list[int] | None:
+        return None
+
+    # ---- shapes --------------------------------------------------------------------------------------
+
+    @property
+    def observation_keys(self) -> list[str]:
+        """Low-dimensional observation features, in the order they are concatenated."""
+        return [k for k, ft in (self.input_features or {}).items() if ft.type in LOW_DIM_TYPES]
+
+    @property
+    def observation_dim(self) -> int:
+        return sum(int(self.input_features[k].shape[-1]) for k in self.observation_keys)
+
+    @property
+    def action_dim(self) -> int:
+        return int(self.action_feature.shape[-1])
+
+    # ---- rollout checks ------------------------------------------------------------------------------
+
+    def check_environment(self, env_feature_names: dict[str, list[str]]) -> None:
+        """Fail clearly if an env's observation composition differs from the training data's."""
+        if self.input_feature_names:
+            check_feature_names(self.input_feature_names, env_feature_names)
+
+    def check_observation_shapes(self, batch: dict[str, Any]) -> None:
+        """Clear error when rollout observations do not match the features the policy was trained on.
+
+        With the env's dimension names attached (`AttachFeatureNamesStep`) the names are compared too.
+        """
+        env_names = batch.get(FEATURE_NAMES_KEY)
+        if isinstance(env_names, dict):
+            self.check_environment(env_names)
+        for key in self.observation_keys:
+            if key not in batch:
+                raise FeatureMismatchError(
+                    f"the policy reads '{key}' but the observation has only {sorted(batch)}"
+                )
+            want = int(self.input_features[key].shape[-1])
+            got = int(batch[key].shape[-1])
+            if got != want:
+                names = self.input_feature_names.get(key) or []
+                first = min(want, got)
+                where = f"#{first}" + (
+                    f" '{names[first]}'" if first < len(names) else " (one past the trained ones)"
+                )
+                shown = ", ".join(names[:6]) + (", ..." if len(names) > 6 else "")
+                raise FeatureMismatchError(
+                    f"'{key}' has {got} dimensions at rollout but the policy was trained on {want} "
+                    f"({shown}); the first missing or extra dimension is {where}"
+                )
