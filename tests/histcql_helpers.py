@@ -81,11 +81,20 @@ STATE_NAMES = [f"hand.{i}" for i in range(STATE_DIM)]
 ENV_NAMES = ["handlePos.x", "handlePos.y", "drawerOpening.0"]
 
 
-def make_synthetic_dataset(root, lengths=(9, 6, 7), seed: int = 0, repo_id: str = "test/synthetic"):
-    """A tiny LeRobotDataset v3: named state/env/action features, sparse rewards, done and truncated.
+def make_synthetic_dataset(
+    root,
+    lengths=(9, 6, 7),
+    seed: int = 0,
+    repo_id: str = "test/synthetic",
+    rewards: bool = True,
+    image: bool = False,
+):
+    """A tiny LeRobotDataset v3 written by LeRobot's own writer: named state/env/action features, sparse
+    rewards, done and truncated.
 
     Observations follow a smooth random walk; every episode but the last ends with done and reward 0,
-    the last one is truncated (`next.truncated` on its last frame).
+    the last one is truncated (`next.truncated` on its last frame). `rewards=False` leaves out reward,
+    done and truncated (as most datasets on the Hub); `image=True` adds a small camera image.
     """
     import numpy as np
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
@@ -98,6 +107,14 @@ def make_synthetic_dataset(root, lengths=(9, 6, 7), seed: int = 0, repo_id: str 
         "next.done": {"dtype": "bool", "shape": (1,), "names": None},
         "next.truncated": {"dtype": "bool", "shape": (1,), "names": None},
     }
+    if not rewards:
+        features = {k: v for k, v in features.items() if not k.startswith("next.")}
+    if image:
+        features["observation.images.cam"] = {
+            "dtype": "image",
+            "shape": (8, 8, 3),
+            "names": ["height", "width", "channels"],
+        }
     ds = LeRobotDataset.create(repo_id, fps=10, features=features, root=root, use_videos=False)
     rng = np.random.default_rng(seed)
     for e, length in enumerate(lengths):
@@ -106,17 +123,17 @@ def make_synthetic_dataset(root, lengths=(9, 6, 7), seed: int = 0, repo_id: str 
         last_ep = e == len(lengths) - 1
         for t in range(length):
             end = t == length - 1
-            ds.add_frame(
-                {
-                    "observation.state": state[t],
-                    "observation.environment_state": env[t],
-                    "action": rng.uniform(-0.8, 0.8, size=ACTION_DIM).astype(np.float32),
-                    "next.reward": np.array([0.0 if end and not last_ep else -1.0], dtype=np.float32),
-                    "next.done": np.array([end and not last_ep]),
-                    "next.truncated": np.array([end and last_ep]),
-                    "task": "synthetic",
-                }
-            )
+            frame = {
+                "observation.state": state[t],
+                "observation.environment_state": env[t],
+                "action": rng.uniform(-0.8, 0.8, size=ACTION_DIM).astype(np.float32),
+                "next.reward": np.array([0.0 if end and not last_ep else -1.0], dtype=np.float32),
+                "next.done": np.array([end and not last_ep]),
+                "next.truncated": np.array([end and last_ep]),
+                "observation.images.cam": rng.integers(0, 255, size=(8, 8, 3), dtype=np.uint8),
+                "task": "synthetic",
+            }
+            ds.add_frame({k: v for k, v in frame.items() if k in features or k == "task"})
         ds.save_episode()
     ds.finalize()
     return LeRobotDataset(repo_id, root=root)

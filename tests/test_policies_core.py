@@ -92,11 +92,11 @@ def test_training_step_and_action(policy_type, dataset_root):
 
     policy.eval()
     policy.reset()
-    action = post(policy.select_action(pre(_frame(LeRobotDataset(REPO, root=dataset_root), 0))))
+    raw = policy.select_action(pre(_frame(LeRobotDataset(REPO, root=dataset_root), 0)))
+    action = post(raw)
     assert action.shape == (1, 4)
-    # Actions come back in the dataset's range (the policy acts in [-1, 1]).
-    lo, hi = (torch.as_tensor(windows.meta.stats["action"][k]).float() for k in ("min", "max"))
-    assert torch.all(action >= lo - 1e-5) and torch.all(action <= hi + 1e-5)
+    # The policy acts in [-1, 1], which is the env's action range (`action_bounds`), not the dataset's.
+    torch.testing.assert_close(action, raw.cpu())
 
 
 def test_cql_rnn_step_inputs_zero_before_the_episode_start(dataset_root):

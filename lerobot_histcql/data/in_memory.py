@@ -26,7 +26,8 @@ class InMemoryWindowDataset:
     Args:
         dataset: a loaded `LeRobotDataset`; its episode selection (`episodes=`) is respected.
         delta_timestamps: `{key: [seconds, ...]}` as for `LeRobotDataset`; keys not listed are
-            returned for the current frame only. `None` means no windows.
+            returned for the current frame only; image and video keys are skipped (only numeric
+            columns are held). `None` means no windows.
         device: where the tensors live and batches are built.
     """
 
@@ -63,6 +64,10 @@ class InMemoryWindowDataset:
 
         self.delta_indices: dict[str, torch.Tensor] = {}
         if delta_timestamps:
+            # Images and videos are not held in memory, so their windows are not served either.
+            delta_timestamps = {
+                k: v for k, v in delta_timestamps.items() if k not in features or k in self.keys
+            }
             unknown = sorted(set(delta_timestamps) - set(self.keys))
             if unknown:
                 raise KeyError(

@@ -15,10 +15,15 @@ def concat_observations(batch: dict[str, Tensor], keys: list[str]) -> Tensor:
 
 
 def batch_scalar(batch: dict[str, Tensor], key: str, batch_size: int, like: Tensor) -> Tensor:
-    """A per-sample scalar (reward, done, truncated, a pad flag) as float [B]; zeros if `key` is absent."""
-    if key not in batch:
-        return torch.zeros(batch_size, device=like.device, dtype=like.dtype)
-    return batch[key].reshape(batch_size, -1)[:, 0].to(like.dtype)
+    """A per-sample scalar (reward, done, truncated, a pad flag) as float [B].
+
+    A dataset without the key gives zeros: the key is absent, or LeRobot's transition filled in its
+    scalar default (0.0 reward, False done).
+    """
+    value = batch.get(key)
+    if not isinstance(value, Tensor):
+        return torch.full((batch_size,), float(value or 0.0), device=like.device, dtype=like.dtype)
+    return value.reshape(batch_size, -1)[:, 0].to(like.dtype)
 
 
 def batch_window(batch: dict[str, Tensor], key: str, batch_size: int, length: int, like: Tensor) -> Tensor:

@@ -2,12 +2,14 @@
 
 Inputs: every low-dimensional `observation.*` feature (FeatureType STATE or ENV), concatenated in the
 order of `config.input_features` (the dataset's feature order, e.g. `observation.state` then
-`observation.environment_state`), after the pre-processor normalised each by its mean and std. Actions
-are mapped to [-1, 1] by MIN_MAX (the tanh actor's range) and back by the post-processor.
+`observation.environment_state`), after the pre-processor normalised each by its mean and its std plus
+`normalization_std_eps`. Other inputs (images) are dropped with one logged line. Actions are mapped from
+the env's bounds `action_bounds` to [-1, 1] (the tanh actor's range) and back by the post-processor.
 """
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -31,7 +33,15 @@ class HistcqlConfig(PreTrainedConfig):
     Args:
         push_to_hub: False, so offline training needs no Hub flags (LeRobot's base default is True).
         normalization_mapping: observations by mean/std (the thesis' largest single gain), actions to
-            [-1, 1] by min/max.
+            [-1, 1] by min/max over `action_bounds`.
+        normalization_std_eps: added to every observation dimension's std before dividing. robomimic's
+            1e-3, not LeRobot's 1e-8: a dimension that is (nearly) constant in the data (a drawer that
+            never moves, a cue that is zero after its first steps) must not turn a small deviation at
+            rollout into a huge input.
+        action_bounds: (low, high) of the env's action space, mapped to [-1, 1]; the uniform proposal
+            actions of CQL's log-sum-exp and the tanh actor's range then cover the env's actions, as in
+            robomimic. gym-grasp and robosuite actions are stored in [-1, 1]. None: the dataset's own
+            per-dimension min/max instead (the range the demonstrations happened to use).
         input_feature_names: per-dimension names of each input feature, copied from the dataset when the
             policy is made; used to reject an env whose observation composition differs.
         grad_clip_norm: gradient clipping for `lerobot-train` (0: none, as in the thesis).
@@ -45,23 +55,46 @@ class HistcqlConfig(PreTrainedConfig):
             "ACTION": NormalizationMode.MIN_MAX,
         }
     )
+    normalization_std_eps: float = 1e-3
+    action_bounds: tuple[float, float] | None = (-1.0, 1.0)
     input_feature_names: dict[str, list[str]] = field(default_factory=dict)
     grad_clip_norm: float = 0.0
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.action_bounds is not None and not self.action_bounds[0] < self.action_bounds[1]:
+            raise ValueError(f"action_bounds must be (low, high) with low < high, got {self.action_bounds}")
+        if self.normalization_std_eps < 0:
+            raise ValueError(f"normalization_std_eps must be >= 0, got {self.normalization_std_eps}")
 
     # ---- LeRobot hooks -------------------------------------------------------------------------------
 
     def set_dataset_feature_metadata(self, features: dict[str, dict]) -> None:
-        """Called by LeRobot's `make_policy` with the dataset's features: keep the dimension names."""
+        """Called by LeRobot's `make_policy` with the dataset's features: check that the dataset has what
+        this policy type needs, and keep the dimension names."""
+        missing = {key: why for key, why in self.required_dataset_features().items() if key not in features}
+        if missing:
+            raise ValueError(
+                f"{self.type} cannot train on this dataset: it has no "
+                + "; no ".join(f"'{key}' ({why})" for key, why in missing.items())
+                + f". The dataset has: {', '.join(features)}."
+            )
         self.input_feature_names = {
             key: names_list(features[key].get("names"), int(ft.shape[-1]))
             for key, ft in (self.input_features or {}).items()
             if key in features and ft.type in LOW_DIM_TYPES
         }
 
+    def required_dataset_features(self) -> dict[str, str]:
+        """Dataset features this policy type cannot train without, each with what to do about it."""
+        return {}
+
     def validate_features(self) -> None:
-        if self.image_features:
-            raise ValueError(
-                f"{self.type} reads low-dimensional observations only; got images {list(self.image_features)}"
+        unused = [k for k, ft in (self.input_features or {}).items() if ft.type not in LOW_DIM_TYPES]
+        if unused:
+            self.input_features = {k: ft for k, ft in self.input_features.items() if k not in unused}
+            logging.info(
+                f"{self.type} reads the low-dimensional inputs {self.observation_keys} and ignores {unused}"
             )
         if not self.observation_keys:
             raise ValueError(f"{self.type} needs at least one low-dimensional `observation.*` input feature.")

@@ -5,7 +5,14 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-from lerobot.processor import ObservationProcessorStep, ProcessorStepRegistry, TransitionKey
+import torch
+from lerobot.processor import (
+    NormalizerProcessorStep,
+    ObservationProcessorStep,
+    ProcessorStepRegistry,
+    TransitionKey,
+)
+from lerobot.utils.constants import ACTION
 from torch import Tensor
 
 from lerobot_histcql.policies.config import LOW_DIM_TYPES, HistcqlConfig
@@ -43,18 +50,42 @@ class RestoreFeatureDimsStep(ObservationProcessorStep):
         return features
 
 
+def policy_stats(
+    config: HistcqlConfig, dataset_stats: dict[str, dict[str, Any]] | None
+) -> dict[str, dict[str, Any]] | None:
+    """The dataset's statistics with the action range replaced by the env's `action_bounds`."""
+    if dataset_stats is None or config.action_bounds is None or ACTION not in dataset_stats:
+        return dataset_stats
+    low, high = config.action_bounds
+    shape = (config.action_dim,)
+    action = {
+        **dataset_stats[ACTION],
+        "min": torch.full(shape, float(low)),
+        "max": torch.full(shape, float(high)),
+    }
+    return {**dataset_stats, ACTION: action}
+
+
 def make_histcql_pre_post_processors(
     config: HistcqlConfig, dataset_stats: dict[str, dict[str, Tensor]] | None = None
 ):
     """LeRobot's standard policy pipelines plus the feature-axis fix for one-dimensional features:
     rename -> restore feature dims -> batch -> device -> normalise, and unnormalise -> cpu.
 
-    With this package's `normalization_mapping` that is: observations by mean/std, actions to [-1, 1]
-    by min/max on the way in, and actions back to the dataset's range on the way out.
+    With this package's `normalization_mapping` that is: observations by mean and std (+
+    `normalization_std_eps`), actions from `action_bounds` to [-1, 1] on the way in, and back to the
+    env's range on the way out.
     """
     from lerobot.processor import make_default_policy_processor_steps, make_policy_processor_pipelines
 
-    s = make_default_policy_processor_steps(config, dataset_stats)
+    stats = policy_stats(config, dataset_stats)
+    s = make_default_policy_processor_steps(config, stats)
+    normalize = NormalizerProcessorStep(
+        features=s.normalize.features,
+        norm_map=s.normalize.norm_map,
+        stats=stats,
+        eps=config.normalization_std_eps,
+    )
     dims = {
         k: int(ft.shape[-1]) for k, ft in (config.input_features or {}).items() if ft.type in LOW_DIM_TYPES
     }
@@ -64,7 +95,7 @@ def make_histcql_pre_post_processors(
             RestoreFeatureDimsStep(dims),
             s.add_batch_dim,
             s.to_device,
-            s.normalize,
+            normalize,
         ],
         output_steps=[s.unnormalize, s.to_cpu],
     )

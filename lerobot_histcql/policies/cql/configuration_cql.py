@@ -12,8 +12,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from lerobot.configs import PreTrainedConfig
+from lerobot.utils.constants import REWARD
 
 from lerobot_histcql.policies.config import HistcqlConfig
+
+REWARD_SOURCES = ("dataset", "episode_end")
 
 
 @PreTrainedConfig.register_subclass("cql")
@@ -48,6 +51,11 @@ class CQLConfig(HistcqlConfig):
         use_huber: smooth-L1 instead of squared TD error.
         actor_init_std / actor_init_last_fc_weight / actor_std_limits / actor_mean_limits: robomimic's
             Gaussian actor settings (std starts near 0.3, last layer initialised in +-1e-3).
+        reward_source: where r and done come from. "dataset": the dataset's `next.reward` / `next.done` /
+            `next.truncated` (required: `next.reward`). "episode_end": every episode is a successful
+            demonstration that ends at its last frame, as the thesis' teleoperation data did: done and
+            r = 0 there, r = -1 everywhere else (the sparse convention of the gym-grasp tasks), for
+            datasets recorded without rewards.
         retain_cpu_memory: on a CPU device, make glibc keep freed memory for reuse (see
             `lerobot_histcql.cpu_memory`): the update's large temporaries otherwise page-fault on every
             allocation (1.2x slower on 2 cores). It holds the process at its peak heap size.
@@ -77,6 +85,7 @@ class CQLConfig(HistcqlConfig):
     actor_init_last_fc_weight: float | None = 1e-3
     actor_std_limits: tuple[float, float] = (0.007, 7.5)
     actor_mean_limits: tuple[float, float] = (-9.0, 9.0)
+    reward_source: str = "dataset"
     retain_cpu_memory: bool = True
 
     def __post_init__(self) -> None:
@@ -85,6 +94,16 @@ class CQLConfig(HistcqlConfig):
             raise ValueError("num_action_samples and num_random_actions must be >= 1")
         if self.critic_ensemble_n < 1:
             raise ValueError("critic_ensemble_n must be >= 1")
+        if self.reward_source not in REWARD_SOURCES:
+            raise ValueError(f"reward_source must be one of {REWARD_SOURCES}, got {self.reward_source!r}")
+
+    def required_dataset_features(self) -> dict[str, str]:
+        if self.reward_source == "episode_end":
+            return {}
+        return {
+            REWARD: "rewards; to learn from successful demonstrations without rewards pass "
+            "--policy.reward_source=episode_end"
+        }
 
     @property
     def preset_lr(self) -> float:

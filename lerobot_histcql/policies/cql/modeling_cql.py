@@ -74,13 +74,23 @@ class CQLPolicy(PreTrainedPolicy):
         after `next.done` that is fine (nothing is bootstrapped), otherwise there is no TD target.
         """
         b = action.shape[0]
-        reward = batch_scalar(batch, REWARD, b, action) if reward is None else reward
-        done = batch_scalar(batch, DONE, b, action)
-        truncated = batch_scalar(batch, TRUNCATED, b, action)
-        pad_key = f"{self.obs_keys[0]}_is_pad"
-        next_missing = batch[pad_key][:, -1].to(action.dtype) if pad_key in batch else torch.zeros_like(done)
+        next_missing = self._next_missing(batch, action)
+        if self.config.reward_source == "episode_end":
+            done, truncated = next_missing, torch.zeros_like(next_missing)
+            reward = done - 1.0
+        else:
+            reward = batch_scalar(batch, REWARD, b, action) if reward is None else reward
+            done = batch_scalar(batch, DONE, b, action)
+            truncated = batch_scalar(batch, TRUNCATED, b, action)
         td_mask = (1.0 - truncated) * (1.0 - next_missing * (1.0 - done))
         return CQLBatch(actor_obs, actor_next, critic_obs, critic_next, action, reward, done, td_mask)
+
+    def _next_missing(self, batch: dict[str, Tensor], like: Tensor) -> Tensor:
+        """[B] 1 where s' lies past the episode's last frame (LeRobot pads the window there)."""
+        pad = batch.get(f"{self.obs_keys[0]}_is_pad")
+        if not isinstance(pad, Tensor):
+            return torch.zeros(like.shape[0], device=like.device, dtype=like.dtype)
+        return pad[:, -1].to(like.dtype)
 
     def forward(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict[str, Any]]:
         loss, info = self.agent.loss(self._transitions(batch))

@@ -46,10 +46,15 @@ class CQLRNNPolicy(CQLPolicy):
         obs = concat_observations(batch, self.obs_keys)  # [B, T+1, D], offsets -(T-1) .. 1
         actions = batch[ACTION]  # [B, T+1, A], offsets -T .. 0
         bsz = obs.shape[0]
-        rewards = batch_window(batch, REWARD, bsz, t + 1, obs)  # offsets -T .. 0
         # Zeros for the action and reward "before" the episode start (LeRobot flags them as padding).
         act_pad = batch_window(batch, f"{ACTION}_is_pad", bsz, t + 1, obs)
-        rew_pad = batch_window(batch, f"{REWARD}_is_pad", bsz, t + 1, obs)
+        if self.config.reward_source == "episode_end":
+            # -1 for each step inside the episode; only the current one (offset 0) can be its last.
+            rewards, rew_pad = act_pad - 1.0, act_pad
+            rewards[:, t] = self._next_missing(batch, obs) - 1.0
+        else:
+            rewards = batch_window(batch, REWARD, bsz, t + 1, obs)  # offsets -T .. 0
+            rew_pad = batch_window(batch, f"{REWARD}_is_pad", bsz, t + 1, obs)
         prev_actions = actions * (1.0 - act_pad).unsqueeze(-1)
         prev_rewards = rewards * (1.0 - rew_pad)
         steps = torch.cat(
