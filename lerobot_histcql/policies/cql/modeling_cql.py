@@ -96,6 +96,12 @@ class CQLPolicy(PreTrainedPolicy):
         loss, info = self.agent.loss(self._transitions(batch))
         return loss, metrics(info, self.metrics_as_floats)
 
+    @torch.no_grad()
+    def q_values(self, batch: dict[str, Tensor]) -> Tensor:
+        """Q_i(s, a_data) of every critic for a (pre-processed) training batch: [E, B]."""
+        b = self._transitions(batch)
+        return self.agent.critic(self.agent.critic_encoder(b.critic_obs), b.action)
+
     def update(self) -> None:
         """Called by lerobot-train after each optimizer step: soft-update the target critics."""
         self.agent.soft_update_targets()
