@@ -4,8 +4,8 @@ PyTorch allocates CPU tensors with plain `malloc`. glibc hands blocks above its 
 the kernel when they are freed, and trims the top of the heap once more than twice that threshold is
 free; the next tensor of the same size then faults in every one of its pages again. A CQL update on the
 CPU creates and frees its [E, B * K, 512] activations (32 MB at batch 256) dozens of times: about
-20,000 page faults per update, which made it 1.2x slower here (`benchmarks/bench_cql.py` prints the
-update rate with and without this setting). Like PyTorch's CUDA caching allocator, we keep the memory:
+20,000 page faults per update (`benchmarks/bench_cql.py` measures the update rate with and without
+this setting). Like PyTorch's CUDA caching allocator, we keep the memory:
 blocks up to glibc's largest mmap threshold (32 MiB) come from the heap, and the heap is never trimmed,
 so the process holds on to its peak heap size.
 

@@ -58,7 +58,7 @@ class CQLConfig(HistcqlConfig):
             datasets recorded without rewards.
         retain_cpu_memory: on a CPU device, make glibc keep freed memory for reuse (see
             `lerobot_histcql.cpu_memory`): the update's large temporaries otherwise page-fault on every
-            allocation (1.2x slower on 2 cores). It holds the process at its peak heap size.
+            allocation. It holds the process at its peak heap size.
     """
 
     actor_layer_dims: tuple[int, ...] = (256, 512, 256)
