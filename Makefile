@@ -8,7 +8,7 @@ STAMP := $(VENV)/.installed
 LOCK := requirements/lock.txt
 export HF_HUB_OFFLINE ?= 1
 
-.PHONY: install lock demo test lint bench learning clean
+.PHONY: install lock demo test test-mujoco-latest lint bench learning clean
 
 $(BIN)/python:
 	@test -n "$(PYTHON)" || { echo "Python 3.12 not found: install it or pass PYTHON=/path/to/python3.12"; exit 1; }
@@ -30,8 +30,27 @@ lock: | $(BIN)/python
 demo: $(STAMP)
 	$(BIN)/python examples/demo.py
 
+# The suite in the locked .venv, then gym_grasp's tests under the newest MuJoCo (target below).
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
+	$(MAKE) test-mujoco-latest
+
+# gym_grasp's tests under the newest MuJoCo (the lock pins 3.3.7, which robosuite needs): a venv
+# whose own site-packages holds only the newest mujoco and which reads everything else from .venv;
+# the project is installed into it again (no dependencies) only for console scripts that run it.
+MUJOCO_LATEST := .venv-mujoco-latest
+
+$(MUJOCO_LATEST)/.installed: $(STAMP)
+	rm -rf $(MUJOCO_LATEST) && $(BIN)/python -m venv $(MUJOCO_LATEST)
+	$(BIN)/python -c 'import sysconfig; print("import site; site.addsitedir(%r)" % sysconfig.get_path("purelib"))' \
+		> "$$($(MUJOCO_LATEST)/bin/python -c 'import sysconfig; print(sysconfig.get_path("purelib"))')/_base_venv.pth"
+	$(MUJOCO_LATEST)/bin/pip install --quiet --upgrade "mujoco>=4"
+	$(MUJOCO_LATEST)/bin/pip install --quiet --no-deps --no-build-isolation -e .
+	touch $@
+
+test-mujoco-latest: $(MUJOCO_LATEST)/.installed
+	$(MUJOCO_LATEST)/bin/python -c 'import mujoco, sys; print("mujoco", mujoco.__version__, mujoco.__file__); sys.exit(int(mujoco.__version__.split(".")[0]) < 4)'
+	$(MUJOCO_LATEST)/bin/python -m pytest -q tests/test_gym_grasp_*.py
 
 lint: $(STAMP)
 	$(BIN)/ruff check . && $(BIN)/ruff format --check .
@@ -48,4 +67,4 @@ learning: $(STAMP)
 	HF_HUB_OFFLINE=1 $(BIN)/python benchmarks/bench_learning.py --out learning_output
 
 clean:
-	rm -rf $(VENV) .venv-lock build dist *.egg-info demo_output learning_output
+	rm -rf $(VENV) .venv-lock $(MUJOCO_LATEST) build dist *.egg-info demo_output learning_output

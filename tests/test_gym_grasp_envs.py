@@ -2,11 +2,16 @@
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+
 import gym_grasp
 import gymnasium as gym
 import numpy as np
 import pytest
-from gym_grasp.base import FINGER_STEP, POS_STEP
+from gym_grasp import ACTION_DIM
+from gym_grasp.base import FINGER_STEP, POS_STEP, GraspEnv
 from gym_grasp.experts import expert_action, task_state
 from gym_grasp.obs_spec import OBS_SIZES, split_robot_object
 from gymnasium.utils.env_checker import check_env
@@ -53,14 +58,52 @@ def test_registered_and_observation_layout(task: str) -> None:
 
 @pytest.mark.parametrize("task", TASKS)
 def test_every_available_type_observes(task: str) -> None:
-    env = gym_grasp.make_raw(task, obs_types=list(gym_grasp.make_raw(task).available_obs_types()))
+    available = gym_grasp.TASKS[task].available_obs_types
+    env = gym_grasp.make_raw(task, obs_types=list(available))
     obs, info = env.reset(seed=0)
     _, _, _, _, info = env.step(env.action_space.sample())
-    assert set(info["obs"]) == set(env.available_obs_types())
+    assert set(info["obs"]) == set(available)
     n_robot = sum(OBS_SIZES[t] for t in env.robot_types)
     assert obs["agent_pos"].shape == (n_robot,)
     quat = info["obs"]["handPose"][3:]
     assert np.isclose(np.linalg.norm(quat), 1.0)
+
+
+def test_import_is_light_and_registers() -> None:
+    """`import gym_grasp` (what LeRobot does for `--env.type=grasp`) registers every id but loads
+    no MuJoCo and leaves MUJOCO_GL alone; the env module chooses EGL on a headless machine."""
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM", "DISPLAY")}
+    code = (
+        "import os, sys, gymnasium as gym, gym_grasp, gym_grasp.obs_spec\n"
+        "assert 'mujoco' not in sys.modules and 'MUJOCO_GL' not in os.environ\n"
+        "assert all(spec.gym_id in gym.registry for spec in gym_grasp.TASKS.values())\n"
+        "import gym_grasp.base\n"
+        "print(os.environ['MUJOCO_GL'])\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "egl"
+    env["MUJOCO_GL"] = "glfw"  # a user's choice wins
+    code = "import os, gym_grasp.base; print(os.environ['MUJOCO_GL'])"
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert out.returncode == 0 and out.stdout.strip() == "glfw", out.stderr
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_env_reads_its_task_spec(task: str) -> None:
+    spec = gym_grasp.TASKS[task]
+    env = gym_grasp.make_raw(task)
+    assert env.task_spec is spec
+    assert (env.task, env.task_description, env.horizon) == (spec.name, spec.description, spec.horizon)
+    assert env.obs_types == list(spec.default_obs_types)
+    assert env.action_space.shape == (ACTION_DIM,)
+
+
+def test_task_class_must_match_its_spec() -> None:
+    with pytest.raises(TypeError, match="entry point"):
+
+        class Elsewhere(GraspEnv):  # not the class the table names for OpenDrawer-v0
+            task_spec = gym_grasp.TASKS["OpenDrawer-v0"]
 
 
 def test_bad_input_raises() -> None:

@@ -1,5 +1,6 @@
 """The PourCup and LiftObject scripted experts: the phase rules that keep them from letting go,
-checked on edited states, and the machine demonstrator's success rate on a few episodes."""
+checked on edited states; the machine demonstrator's success rate on a few episodes; and the
+per-task demonstrator settings that calibrate demo lengths toward thesis Table 6.4."""
 
 from __future__ import annotations
 
@@ -7,7 +8,8 @@ import gym_grasp
 import numpy as np
 import pytest
 from gym_grasp import experts
-from gym_grasp.demos import record_demos
+from gym_grasp.demonstrators import make_demonstrator
+from gym_grasp.demos import demo_episode_seed, record_demos, rollout
 from gym_grasp.experts import expert_action, task_state
 
 
@@ -90,9 +92,27 @@ def test_lift_object_approach_comes_down_at_a_capped_speed() -> None:
 
 @pytest.mark.parametrize("task", ["PourCup-v0", "LiftObject-v0"])
 def test_machine_demonstrator_success_rate(tmp_path, task: str) -> None:
-    # 20 episodes; over 50-200 the measured rate is >= 94% on every seed tried (it was 67% on
-    # PourCup and 91% on LiftObject before the expert fixes)
+    # 20 episodes; over 50-200 the measured rate is >= 94% on every seed tried
     stats = record_demos(
         task, "machine", 20, seed=0, out=tmp_path / "d.hdf5", max_attempts=20, progress=False
     )
     assert stats["success_rate"] >= 0.9
+
+
+def _successful_lengths(task: str, kind: str, episodes: int) -> list[int]:
+    env = gym_grasp.make_raw(task)
+    demonstrator = make_demonstrator(kind, task)
+    runs = [rollout(env, demonstrator, demo_episode_seed(0, i)) for i in range(episodes)]
+    return [len(ep) for ep in runs if ep.success]
+
+
+def test_task_settings_give_thesis_like_demo_lengths() -> None:
+    # thesis Table 6.4: OpenDoor machine 73 steps (our capped machine: 67-84 measured), PourCup
+    # human 102 vs machine 35 (ours: 66-183 vs 32-40)
+    door = _successful_lengths("OpenDoor-v0", "machine", 4)
+    assert len(door) == 4 and all(55 <= n <= 92 for n in door)
+    human, machine = (
+        _successful_lengths("PourCup-v0", "human", 3),
+        _successful_lengths("PourCup-v0", "machine", 3),
+    )
+    assert human and machine and np.mean(human) > 1.5 * np.mean(machine)

@@ -1,7 +1,9 @@
 """The shared arm-and-hand environment: relative 11-D control, DLS IK, observations by type.
 
-Every task is a `GraspEnv` subclass that names its MJCF scene, horizon, default hand pose and
-task-specific observations, and implements `_task_reset`, `_success`, `_dense_reward`.
+Every task is a `GraspEnv` subclass in its own file under `gym_grasp.tasks`: it points at its
+`TaskSpec` in `gym_grasp.TASKS` (name, horizon, instruction, observation types), names its MJCF
+scene, object body and default hand pose, and implements `_task_reset`, `_success`,
+`_dense_reward` and its own observation types.
 
 Control (gym-grasp semantics, once per 1/30 s control step):
 - action[0:3] moves the wrist (palm) position target by `POS_STEP` m per unit, action[3:6] rotates
@@ -18,14 +20,17 @@ Actions outside [-1, 1] are clipped to it (element-wise); NaN or infinite action
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import gymnasium as gym
-import mujoco  # the package __init__ ran first and chose the headless GL backend (MUJOCO_GL)
 import numpy as np
 
-from gym_grasp import GENERIC_OBJECT_TYPES
-from gym_grasp.obs_spec import OBS_SIZES, ROBOT_OBS_TYPES, split_robot_object
+from gym_grasp import TaskSpec
+from gym_grasp.headless_gl import choose_gl_backend
+from gym_grasp.obs_spec import ACTION_DIM, OBS_SIZES, split_robot_object
+
+choose_gl_backend()  # before MuJoCo's first import, which fixes the GL backend for rendering
+import mujoco  # noqa: E402
 
 ASSETS = Path(__file__).resolve().parent / "assets"
 
@@ -41,7 +46,6 @@ FINGER_CLAMP = 0.33
 WORKSPACE_POS = 0.3
 WORKSPACE_ROT = np.pi / 2
 IK_DAMPING = 0.05
-ACTION_DIM = 11
 
 ARM_JOINTS = ("shoulder_pan", "shoulder_lift", "elbow", "wrist_1", "wrist_2", "wrist_3")
 HAND_JOINTS = (
@@ -93,6 +97,13 @@ def euler_xyz_to_quat(angles: np.ndarray) -> np.ndarray:
     return quat_mul(qz, quat_mul(qy, qx))
 
 
+def euler_to_quat(angles: np.ndarray, seq: str) -> np.ndarray:
+    """MuJoCo's Euler convention: lower-case axes rotate with the frame, upper-case ones are fixed."""
+    q = np.empty(4)
+    mujoco.mju_euler2Quat(q, np.asarray(angles, dtype=np.float64), seq)
+    return q
+
+
 def mat_to_quat(mat: np.ndarray) -> np.ndarray:
     q = np.empty(4)
     mujoco.mju_mat2Quat(q, np.asarray(mat, dtype=np.float64).reshape(9))
@@ -105,10 +116,8 @@ class GraspEnv(gym.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
 
     # --- set by each task
+    task_spec: ClassVar[TaskSpec]  # the task's entry in `gym_grasp.TASKS`
     xml_file: str = ""
-    horizon: int = 100
-    task_obs_types: tuple[str, ...] = ()  # the task's own object-part types
-    default_obs_types: tuple[str, ...] = ("handPose", "handDofPos")
     object_body: str = ""  # body behind objectPos/objectRot/objectLinVel/objectAngVel
     default_hand_pos: tuple[float, float, float] = (0.5, 0.0, 0.25)
     default_hand_quat: tuple[float, float, float, float] = (0.7071067811865476, 0.0, 0.7071067811865476, 0.0)
@@ -116,10 +125,15 @@ class GraspEnv(gym.Env):
     init_cube: float = 0.02  # half side of the cube the initial hand position is drawn from (m)
     hold_steps: int = 0  # leading control steps whose actions are ignored (CuedDrawer's cue phase)
     camera: str = "front"
-    task: str = ""  # gym-grasp task name, e.g. "OpenDrawer-v0" (LeRobot reads `task` and `task_description`)
-    task_description: str = ""
 
     _home_cache: dict[type, np.ndarray] = {}
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        spec = cls.__dict__.get("task_spec")
+        # the table's entry point and the class must agree, or gym.make and make_raw build different envs
+        if spec is not None and spec.entry_point != f"{cls.__module__}:{cls.__name__}":
+            raise TypeError(f"{cls.__name__}.task_spec names entry point {spec.entry_point!r}")
 
     def __init__(
         self,
@@ -130,10 +144,10 @@ class GraspEnv(gym.Env):
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
-        self.obs_types = list(self.default_obs_types if obs_types is None else obs_types)
+        self.obs_types = list(self.task_spec.default_obs_types if obs_types is None else obs_types)
         if not self.obs_types:
             raise ValueError("obs_types must name at least one observation type")
-        available = self.available_obs_types()
+        available = self.task_spec.available_obs_types
         unknown = [t for t in self.obs_types if t not in available]
         if unknown:
             raise ValueError(
@@ -184,11 +198,21 @@ class GraspEnv(gym.Env):
         self._prev_action = np.zeros(ACTION_DIM)
         self._steps = 0
 
-    # ------------------------------------------------------------------ task interface
-    @classmethod
-    def available_obs_types(cls) -> tuple[str, ...]:
-        return ROBOT_OBS_TYPES + GENERIC_OBJECT_TYPES + tuple(cls.task_obs_types)
+    # ------------------------------------------------------------------ task facts (from the spec)
+    @property
+    def task(self) -> str:
+        """The gym-grasp task name, e.g. "OpenDrawer-v0" (LeRobot reads `task` and `task_description`)."""
+        return self.task_spec.name
 
+    @property
+    def task_description(self) -> str:
+        return self.task_spec.description
+
+    @property
+    def horizon(self) -> int:
+        return self.task_spec.horizon
+
+    # ------------------------------------------------------------------ task interface
     def _task_reset(self) -> None:
         """Place the task's objects (after the robot is placed); may use self.np_random."""
 
@@ -215,6 +239,18 @@ class GraspEnv(gym.Env):
     def palm_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """Current palm position and quaternion (w, x, y, z) in the world frame."""
         return self.data.site_xpos[self._palm].copy(), mat_to_quat(self.data.site_xmat[self._palm])
+
+    def hand_dof_pos(self) -> np.ndarray:
+        """Positions (rad) of the five actuated hand joints, in action order (`handDofPos`)."""
+        return self.data.qpos[self._act_qadr].copy()
+
+    def default_palm_quat(self) -> np.ndarray:
+        """The palm orientation of the task's default pose (unit quaternion, w first)."""
+        return self._default_quat.copy()
+
+    def settle(self, seconds: float) -> None:
+        """Advance the physics by `seconds` with the controls as they are (objects come to rest)."""
+        mujoco.mj_step(self.model, self.data, nstep=round(seconds / self.model.opt.timestep))
 
     def _ik_step(self, target_pos: np.ndarray, target_quat: np.ndarray) -> np.ndarray:
         """One damped-least-squares step: arm joint increment toward the wrist target."""
@@ -329,7 +365,7 @@ class GraspEnv(gym.Env):
             tq = quat_mul(rotvec_to_quat(rel_clipped), self._default_quat)
         self._target_pos, self._target_quat = tp, tq / np.linalg.norm(tq)
         # finger targets
-        cur = d.qpos[self._act_qadr]
+        cur = self.hand_dof_pos()
         ft = self._finger_target + FINGER_STEP * a[6:]
         ft = np.clip(ft, cur - FINGER_CLAMP, cur + FINGER_CLAMP)
         self._finger_target = np.clip(ft, self._finger_range[:, 0], self._finger_range[:, 1])
@@ -342,7 +378,7 @@ class GraspEnv(gym.Env):
         if t == "handPose":
             return np.concatenate(self.palm_pose())
         if t == "handDofPos":
-            return d.qpos[self._act_qadr].copy()
+            return self.hand_dof_pos()
         if t == "jointPos":
             return np.concatenate([d.qpos[self._arm_qadr], d.qpos[self._hand_qadr]])
         if t == "jointVel":

@@ -1,14 +1,17 @@
 """Demonstrators: a Markovian machine expert and a human proxy, both around `gym_grasp.experts`.
 
 - `MachineDemonstrator`: the expert's action for the current state plus small independent
-  Gaussian noise; stands in for the thesis' PPO-generated data (Markovian, short, consistent).
+  Gaussian noise; stands in for the thesis' PPO-generated data (Markovian and consistent).
 - `HumanDemonstrator`: the same expert seen through human-like traits, each a parameter:
-  reaction latency (acts on the state of `latency_steps` ago), temporally correlated noise (an
-  Ornstein-Uhlenbeck process), pauses and hesitations, a per-demo speed profile (overall speed
-  drawn per demo, ramping up at the start) and overshoot with correction (the hand is aimed past
-  where it is, then the error is corrected over a few steps). Optionally (`holding_curl`, used on
-  LiftObject) pauses and the slow speed profile end once the fingers have closed on the object. Its actions depend on more than
-  the current state, as in the thesis' VR teleoperation data.
+  reaction latency (acts on the state of `latency_steps` ago, corrected by an efference copy of
+  its own commands since), temporally correlated noise (an Ornstein-Uhlenbeck process), pauses
+  and hesitations, a per-demo speed profile (overall speed drawn per demo, ramping up at the
+  start) and overshoot with correction (the hand is aimed past where it is, then the error is
+  corrected over a few steps). Optionally (`holding_curl`, used on LiftObject) pauses and the
+  slow speed profile end once the fingers have closed on the object. Its actions depend on more
+  than the current state, as in the thesis' VR teleoperation data.
+
+`TASK_DEFAULTS` holds each task's settings, calibrated to the demo lengths of thesis Table 6.4.
 """
 
 from __future__ import annotations
@@ -154,35 +157,63 @@ class HumanDemonstrator:
 
 DEMONSTRATORS = {"machine": MachineDemonstrator, "human": HumanDemonstrator}
 
-# Per-task trait defaults that differ from the dataclass defaults.
-# - CuedDrawer is a timed 40-step diagnostic: a practiced operator (shorter latency, faster, fewer
-#   pauses).
+# Per-task settings that differ from the dataclass defaults, one entry per task. They calibrate the
+# demo lengths toward thesis Table 6.4 (mean +- std steps, human / machine: OpenDrawer 47 +- 17 /
+# 11 +- 1, OpenDoor 73 +- 15 / 73 +- 62, PourCup 102 +- 22 / 35 +- 50, LiftObject 91 +- 32 /
+# 19 +- 0) and keep the success rates high; the measured lengths are in the README.
+# - OpenDrawer: the defaults. The machine cannot be as short as the thesis' 11 steps here: curling
+#   the fingers from 0.6 to the 1.4 rad hook takes >= 8 steps at FINGER_STEP, and pulling 20 cm
+#   >= 8 more at POS_STEP.
+# - OpenDoor: the machine's arm is capped at a fifth of the action range (the thesis' PPO door
+#   demos are as long as the human ones). The human proxy acting on its stale view loses the lever
+#   now and then while the door turns, and must grasp it again (the long tail of its lengths);
+#   finger noise and most of its arm noise make that more frequent, so they are low here, and it
+#   moves a little faster with fewer pauses.
+# - PourCup: the machine's cup tipping is sensitive to action noise. The human proxy pours slowly
+#   (a low per-demo speed, which also caps the tipping) with hesitations throughout, but without
+#   finger noise (it unhooks the handle) and with fewer overshoots.
 # - LiftObject: this hand's cage grasp of the lemon only holds while the fingers keep closing and
-#   the hand keeps rising, and latency or noise on the fingers spoils it: no latency, weak arm-only
-#   noise, and pauses and slow reaching end once the fingers have closed (`holding_curl`).
-# - PourCup: weaker noise, on the arm only (finger noise unhooks the handle), fewer overshoots and
-#   a quicker hand, brisk once the handle is hooked.
+#   the hand keeps rising; latency or noise on the fingers spoils it, so the human proxy acts
+#   without latency, with weak arm-only noise, reaches slowly, and moves on briskly once the
+#   fingers have closed (`holding_curl`). The machine cannot be as short as the thesis' 19 steps:
+#   its first grasps lift in 22-32 steps, and about half the lemons, nudged by the descending
+#   hand, need a second grasp.
+# - CuedDrawer is a timed 40-step diagnostic: a practised operator (shorter latency, faster, fewer
+#   pauses).
 TASK_DEFAULTS: dict[str, dict[str, dict[str, Any]]] = {
-    # the lemon grasp and the cup tipping are sensitive to action noise
-    "machine": {
-        "LiftObject-v0": {"noise_std": 0.01, "gains": (0.6, 0.6, 0.6)},
-        "PourCup-v0": {"noise_std": 0.01},
+    "OpenDrawer-v0": {"machine": {}, "human": {}},
+    "OpenDoor-v0": {
+        "machine": {"max_arm_action": 0.2},
+        "human": {
+            "noise_std": 0.03,
+            "finger_noise_scale": 0.0,
+            "pause_prob": 0.02,
+            "speed_range": (0.6, 0.9),
+        },
     },
-    "human": {
-        "CuedDrawer-v0": {"latency_steps": 1, "speed_range": (0.7, 1.0), "pause_prob": 0.02},
-        "LiftObject-v0": {
+    "PourCup-v0": {
+        "machine": {"noise_std": 0.01},
+        "human": {
+            "noise_std": 0.03,
+            "finger_noise_scale": 0.0,
+            "overshoot_prob": 0.02,
+            "speed_range": (0.1, 0.25),
+            "pause_prob": 0.08,
+        },
+    },
+    "LiftObject-v0": {
+        "machine": {"noise_std": 0.01, "gains": (0.6, 0.6, 0.6)},
+        "human": {
             "latency_steps": 0,
             "noise_std": 0.02,
             "finger_noise_scale": 0.0,
             "holding_curl": 0.8,
+            "speed_range": (0.3, 0.6),
         },
-        "PourCup-v0": {
-            "noise_std": 0.03,
-            "finger_noise_scale": 0.0,
-            "holding_curl": 1.3,
-            "overshoot_prob": 0.02,
-            "speed_range": (0.7, 1.0),
-        },
+    },
+    "CuedDrawer-v0": {
+        "machine": {},
+        "human": {"latency_steps": 1, "speed_range": (0.7, 1.0), "pause_prob": 0.02},
     },
 }
 
@@ -191,6 +222,6 @@ def make_demonstrator(kind: str, task: str, **params: Any) -> MachineDemonstrato
     """A demonstrator with the task's defaults, overridden by `params`."""
     if kind not in DEMONSTRATORS:
         raise ValueError(f"demonstrator must be one of {sorted(DEMONSTRATORS)}, got {kind!r}")
-    merged = dict(TASK_DEFAULTS.get(kind, {}).get(task, {}))
+    merged = dict(TASK_DEFAULTS.get(task, {}).get(kind, {}))
     merged.update(params)
     return DEMONSTRATORS[kind](task=task, **merged)

@@ -31,8 +31,8 @@ def task_state(env: GraspEnv) -> State:
     s: State = {
         "palm_pos": pos,
         "palm_quat": quat,
-        "fingers": env.data.qpos[env._act_qadr].copy(),
-        "default_quat": env._default_quat.copy(),
+        "fingers": env.hand_dof_pos(),
+        "default_quat": env.default_palm_quat(),
     }
     s.update(env.expert_state())
     return s
@@ -174,9 +174,9 @@ LIFT_HOVER = 0.06  # m above the grasp pose where the hand aligns before coming 
 LIFT_APPROACH_DOWN = 0.6  # cap on the downward action while approaching the hover pose
 LIFT_TOL = (0.01, 0.15)  # xy (m) and yaw (rad) alignment over the lemon before coming down
 # action cap while coming down. Coming down nudges the lemon (about 3 cm, tilting it in about
-# half the episodes) before the fingers close; at 0.4 the nudge often carried it out of the grasp
-# tolerances before the palm got there (first grasps lifted 37/60), at 0.6 it does less often
-# (46/60), while faster still knocks it (0.5-0.8 all measured about equally well)
+# half the episodes) before the fingers close; measured first grasps that lift: 37/60 at a cap of
+# 0.4 (the slow nudge carries it out of the grasp tolerances before the palm gets there), 46/60
+# at 0.6, about the same up to 0.8, while faster still knocks it
 LIFT_DESCENT = 0.6
 LIFT_CLOSE = np.array([0.0, 0.0, 1.0, 1.0, 1.0])  # fingers curl the lemon against the thumb
 LIFT_HELD_CURL = 0.8  # mean finger bend above which a lifted lemon near the palm counts as held
@@ -206,10 +206,9 @@ def _lift_object(s: State) -> np.ndarray:
     # Once off the table the lemon counts as held while it stays near the palm. The in-hand test
     # measures against a grasp pose that depends on the lemon's yaw, which swings (even by the
     # modulo-pi wrap, moving the pose by 5 cm) as the lemon tilts in the closing hand; failing
-    # it mid-lift sent the expert to its pre-shape, which opened the fingers and dropped the
-    # lemon, often 8-9 cm up and upside down. Once lifting, a finger bend of LIFT_HELD_CURL is
-    # enough: a single step of the pre-shape opened the fingers just below the 1.0 that starts
-    # the lift, and the expert then never went back to lifting.
+    # it mid-lift would send the expert to its pre-shape, which opens the fingers and drops the
+    # lemon. Once lifting, a finger bend of LIFT_HELD_CURL is enough: a single pre-shape step
+    # opens the fingers just below the 1.0 that starts the lift, and the lift would not resume.
     lifting = s["height_gain"] > 0.005 and float(np.linalg.norm(pos - obj)) < LIFT_HELD_DIST
     if (in_hand and curl > 1.0) or (lifting and curl > LIFT_HELD_CURL):
         _move(a, s, np.array([pos[0], pos[1], pos[2] + 0.1]))
@@ -270,8 +269,8 @@ def _pour_cup(s: State) -> np.ndarray:
     # Closing the fingers round the bar pulls the cup toward the palm, so the bar (and the grasp
     # pose) moves, and the load bends the fingers open a little. The phases below are therefore
     # kept by loose conditions once the fingers have begun to close near the bar (or the cup
-    # leans): tight ones flipped the expert back into its approach branches, which opened the
-    # fingers or yanked the leaning cup upward, and the cup fell on its side outside the bowl.
+    # leans): tight ones would flip the expert back into its approach branches, which open the
+    # fingers or yank the leaning cup upward, and the cup falls on its side outside the bowl.
     closing = curl > CUP_PRECURL + 0.2 and dist < 0.04
     # a cup held level on the bowl's rim (axis just above horizontal) keeps its particles: only
     # once its mouth points down, or it has emptied, does the hand hold still

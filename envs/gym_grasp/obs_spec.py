@@ -1,4 +1,4 @@
-"""The gym-grasp observation vocabulary: type names, sizes and per-dimension names.
+"""The gym-grasp observation vocabulary (type names, sizes, per-dimension names) and the action size.
 
 One table serves the MuJoCo envs (which build observations from it), the teleop converter (which
 names dataset dimensions from it) and LeRobot's env config (which derives features from it), so a
@@ -17,6 +17,9 @@ _FINGERTIPS = ("thumb", "index", "middle", "ring", "little")
 # The five actuated hand degrees of freedom, in actuator (and action) order.
 HAND_DOFS = ("thumb_rotation", "thumb_bend", "index", "middle", "ring_little")
 _PER_TIP_XYZ = tuple(f"{tip}.{axis}" for tip in _FINGERTIPS for axis in _XYZ)
+# The 11-D relative action: wrist translation, wrist rotation (world-frame Euler increments), fingers.
+ACTION_COMPONENTS = _XYZ + ("rx", "ry", "rz") + HAND_DOFS
+ACTION_DIM = len(ACTION_COMPONENTS)
 
 # Component names per type; `None` means "unnamed", and dimensions are called `<type>.<i>`.
 _COMPONENTS: dict[str, tuple[str, ...] | None] = {
@@ -27,7 +30,7 @@ _COMPONENTS: dict[str, tuple[str, ...] | None] = {
     "jointVel": None,
     "fingertipPos": _PER_TIP_XYZ,
     "fingertipContactForces": _PER_TIP_XYZ,
-    "previousAction": _XYZ + ("rx", "ry", "rz") + HAND_DOFS,
+    "previousAction": ACTION_COMPONENTS,
     # object part, shared by tasks
     "objectPos": _XYZ,
     "objectRot": _QUAT,
@@ -50,7 +53,7 @@ OBS_SIZES: dict[str, int] = {
     "jointVel": 17,
     "fingertipPos": 15,
     "fingertipContactForces": 15,
-    "previousAction": 11,
+    "previousAction": ACTION_DIM,
     "objectPos": 3,
     "objectRot": 4,
     "objectLinVel": 3,
@@ -74,6 +77,8 @@ ROBOT_OBS_TYPES: tuple[str, ...] = (
     "fingertipContactForces",
     "previousAction",
 )
+# Types every task has; objectPos/Rot/LinVel/AngVel describe the task's main moving body.
+GENERIC_OBJECT_TYPES: tuple[str, ...] = ("objectPos", "objectRot", "objectLinVel", "objectAngVel")
 
 
 def dimension_names(obs_type: str, size: int | None = None) -> list[str]:

@@ -11,13 +11,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from gym_grasp import TASKS
+from gym_grasp import ACTION_DIM, TASKS
 from gym_grasp.obs_spec import OBS_SIZES, dimension_names, split_robot_object
 from lerobot.configs import FeatureType, PolicyFeature
 from lerobot.envs.configs import EnvConfig
 from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_STATE
-
-ACTION_DIM = 11
 
 
 @EnvConfig.register_subclass("grasp")

@@ -28,12 +28,35 @@ CUE_STREAM = 0xC0E  # tags the cue's generator seed, so its stream differs from 
 
 
 class CuedDrawerEnv(GraspEnv):
+    """Open the drawer (left or right) that a lamp cued during the first `CUE_STEPS` steps.
+
+    ## Description
+    See the module docstring: the cue is visible only while the hand is held still, so a policy
+    needs memory to beat chance.
+
+    ## Action Space
+    `Box(-1, 1, (11,))`: the relative wrist and finger control of `gym_grasp.base`; ignored (the
+    hand held still) during the cue phase.
+
+    ## Observation Space
+    `Dict(agent_pos, environment_state)` from the selected `obs_types`; by default `handPose`,
+    `handDofPos`, `drawerOpenings` (left, right) and `cue` (one-hot, zeros after the cue phase).
+
+    ## Rewards
+    Sparse: 0 on success, -1 otherwise. `info["dense_reward"]`: minus the palm-to-cued-handle
+    distance, plus 10 x the cued drawer's opening, minus 10 x the other's.
+
+    ## Starting State
+    Both drawers closed, the cued one drawn from its own generator; the palm at the default pose
+    plus up to 2 cm per axis.
+
+    ## Episode End
+    Terminates when the cued drawer is open by `SUCCESS_OPENING` (success) or the other one by
+    `WRONG_OPENING` (failure); truncates at the task's horizon.
+    """
+
+    task_spec = TASKS["CuedDrawer-v0"]
     xml_file = "cued_drawer.xml"
-    task = "CuedDrawer-v0"
-    task_description = "Open the drawer that was cued at the start."
-    horizon = TASKS["CuedDrawer-v0"].horizon  # the machine expert needs about 20 steps after the cue
-    task_obs_types = TASKS["CuedDrawer-v0"].task_obs_types
-    default_obs_types = TASKS["CuedDrawer-v0"].default_obs_types
     object_body = "drawer_left"
     default_hand_pos = (0.56, 0.0, 0.27)  # close to both handles: an episode fits in 40 steps
     default_fingers = (0.0, 0.0, 1.2, 1.2, 1.2)  # already bent to hook a handle

@@ -1,19 +1,13 @@
-"""LiftObject-v0: lift a lemon, dropped at a random position, 10 cm above its resting height.
-
-Known limit: the scripted expert's cage grasp (fingers curling the lemon against the opposed
-thumb) holds only while the fingers keep closing and the hand keeps rising; held still, the lemon
-slips out within about a second. Success is reached during the lift, which ends the episode.
-"""
+"""LiftObject-v0: lift a lemon, dropped at a random position, 10 cm above its resting height."""
 
 from __future__ import annotations
 
 from typing import Any
 
-import mujoco
 import numpy as np
 
 from gym_grasp import TASKS
-from gym_grasp.base import GraspEnv
+from gym_grasp.base import GraspEnv, euler_to_quat
 
 SUCCESS_HEIGHT = 0.10  # m above the resting height, thesis 2.1.1
 DROP_REGION = ((0.5, 0.6), (-0.08, 0.08))  # x, y ranges (m) of the drop point
@@ -22,12 +16,36 @@ SETTLE_TIME = 1.0  # s of simulated time the lemon gets to come to rest during r
 
 
 class LiftObjectEnv(GraspEnv):
+    """Lift a lemon, dropped at a random position, 10 cm above its resting height.
+
+    ## Description
+    The hand comes down over the lemon with the thumb opposed, curls the fingers round it against
+    the thumb and lifts. This cage grasp holds only while the fingers keep closing and the hand
+    keeps rising (held still, the lemon slips out within about a second); success comes during
+    the lift.
+
+    ## Action Space
+    `Box(-1, 1, (11,))`: the relative wrist and finger control of `gym_grasp.base`.
+
+    ## Observation Space
+    `Dict(agent_pos, environment_state)` from the selected `obs_types`; by default `handPose`,
+    `handDofPos`, `objectPos` and `objectRot` (the lemon). No task-specific types.
+
+    ## Rewards
+    Sparse: 0 on success, -1 otherwise. `info["dense_reward"]`: minus the palm-to-lemon distance
+    plus 3 x the height gain (up to success).
+
+    ## Starting State
+    The lemon falls from `DROP_HEIGHT` at a uniform point of `DROP_REGION` with a random yaw and a
+    small tilt and settles for `SETTLE_TIME`; the palm at the default pose plus up to 2 cm per axis.
+
+    ## Episode End
+    Terminates when the lemon is `SUCCESS_HEIGHT` above its resting height; truncates at the
+    task's horizon.
+    """
+
+    task_spec = TASKS["LiftObject-v0"]
     xml_file = "lift_object.xml"
-    task = "LiftObject-v0"
-    task_description = "Lift the lemon 10 cm above the table."
-    horizon = TASKS["LiftObject-v0"].horizon
-    task_obs_types = TASKS["LiftObject-v0"].task_obs_types
-    default_obs_types = TASKS["LiftObject-v0"].default_obs_types
     object_body = "lemon"
     default_hand_pos = (0.45, 0.0, 0.2)
     default_fingers = (1.57, 0.0, 0.0, 0.0, 0.0)  # thumb opposed, fingers open
@@ -43,14 +61,11 @@ class LiftObjectEnv(GraspEnv):
         x, y = self.np_random.uniform(x0, x1), self.np_random.uniform(y0, y1)
         yaw = self.np_random.uniform(-np.pi, np.pi)
         tilt = self.np_random.uniform(-0.2, 0.2, size=2)  # it lands a little askew and rolls
-        quat = np.zeros(4)
-        mujoco.mju_euler2Quat(quat, np.array([tilt[0], tilt[1], yaw]), "xyz")
+        quat = euler_to_quat(np.array([tilt[0], tilt[1], yaw]), "xyz")
         d = self.data
         d.qpos[self._qadr : self._qadr + 7] = [x, y, DROP_HEIGHT, *quat]
         d.qvel[self._dadr : self._dadr + 6] = 0.0
-        # let it fall and settle while the arm holds its pose
-        for _ in range(round(SETTLE_TIME / self.model.opt.timestep)):
-            mujoco.mj_step(self.model, d)
+        self.settle(SETTLE_TIME)  # it falls and comes to rest while the arm holds its pose
         d.qvel[self._dadr : self._dadr + 6] = 0.0
         self.rest_height = float(d.qpos[self._qadr + 2])
 

@@ -15,12 +15,34 @@ RELATCH_ANGLE = 0.03  # rad: a door closed this far with the lever up is caught 
 
 
 class OpenDoorEnv(GraspEnv):
+    """Turn the lever handle down, then pull the door open by 45 degrees.
+
+    ## Description
+    The door is latched until the lever has turned by `LATCH_RELEASE`; closed again with the
+    lever up, it is caught again. The hand hooks the lever, presses it down and pulls the door
+    along its arc.
+
+    ## Action Space
+    `Box(-1, 1, (11,))`: the relative wrist and finger control of `gym_grasp.base`.
+
+    ## Observation Space
+    `Dict(agent_pos, environment_state)` from the selected `obs_types`; by default `handPose`,
+    `handDofPos` and `handlePose` (the lever's grip point and orientation). Task types:
+    `handlePos`, `handlePose`.
+
+    ## Rewards
+    Sparse: 0 on success, -1 otherwise. `info["dense_reward"]`: minus the palm-to-grip distance,
+    plus the lever turn (up to the release angle), plus 2 x the door angle (up to success).
+
+    ## Starting State
+    Door closed and latched; the palm at the default pose plus up to 2 cm per axis.
+
+    ## Episode End
+    Terminates when the door angle reaches `SUCCESS_ANGLE`; truncates at the task's horizon.
+    """
+
+    task_spec = TASKS["OpenDoor-v0"]
     xml_file = "open_door.xml"
-    task = "OpenDoor-v0"
-    task_description = "Turn the door handle, then pull the door open by 45 degrees."
-    horizon = TASKS["OpenDoor-v0"].horizon
-    task_obs_types = TASKS["OpenDoor-v0"].task_obs_types
-    default_obs_types = TASKS["OpenDoor-v0"].default_obs_types
     object_body = "door"
     default_hand_pos = (0.52, -0.08, 0.35)
     default_fingers = (0.0, 0.0, 0.6, 0.6, 0.6)

@@ -13,13 +13,32 @@ SUCCESS_OPENING = 0.20  # m, thesis 2.1.1
 
 
 class OpenDrawerEnv(GraspEnv):
+    """Pull the cabinet's drawer open by 20 cm.
+
+    ## Description
+    A drawer with a bar handle stands in front of the arm; the hand hooks the bar with its curled
+    fingers and pulls straight back.
+
+    ## Action Space
+    `Box(-1, 1, (11,))`: the relative wrist and finger control of `gym_grasp.base`.
+
+    ## Observation Space
+    `Dict(agent_pos, environment_state)` from the selected `obs_types`; by default `handPose`,
+    `handDofPos` and `drawerOpening` (m). Task types: `handlePos`, `drawerOpening`.
+
+    ## Rewards
+    Sparse: 0 on success, -1 otherwise. `info["dense_reward"]`: minus the palm-to-handle
+    distance plus 5 x the opening (capped at the success distance).
+
+    ## Starting State
+    Drawer closed; the palm at the default pose plus a uniform offset of up to 2 cm per axis.
+
+    ## Episode End
+    Terminates when the opening reaches `SUCCESS_OPENING`; truncates at the task's horizon.
+    """
+
+    task_spec = TASKS["OpenDrawer-v0"]
     xml_file = "open_drawer.xml"
-    # thesis Table 6.4: human demos 47 +- 17 steps, machine 11 +- 1; 100 leaves room for slow humans
-    task = "OpenDrawer-v0"
-    task_description = "Open the drawer by 20 cm."
-    horizon = TASKS["OpenDrawer-v0"].horizon
-    task_obs_types = TASKS["OpenDrawer-v0"].task_obs_types
-    default_obs_types = TASKS["OpenDrawer-v0"].default_obs_types
     object_body = "drawer"
     default_hand_pos = (0.52, 0.0, 0.25)
     default_fingers = (0.0, 0.0, 0.6, 0.6, 0.6)  # relaxed, half-curled fingers

@@ -3,8 +3,8 @@
 The cup (with a bar handle across its top, which this hand hooks like the drawer's bar) stands
 behind the bowl as seen from the robot. The scripted expert pours by tipping the cup over its back
 edge toward the bowl, so that the particles run out of its mouth into the bowl while its base
-stays outside; carrying the full cup in the air and turning it tended to lose the handle with
-this hand. Success: >= 90% of the particles within 5 cm (xy) and 2 cm (z) of the bowl's floor,
+stays outside (carried through the air and turned, the full cup slips off this hand's hook).
+Success: >= 90% of the particles within 5 cm (xy) and 2 cm (z) of the bowl's floor,
 never while the cup's base sits inside the bowl.
 """
 
@@ -12,7 +12,6 @@ from __future__ import annotations
 
 from typing import Any
 
-import mujoco
 import numpy as np
 
 from gym_grasp import TASKS
@@ -20,19 +19,41 @@ from gym_grasp.base import GraspEnv
 
 SUCCESS_FRACTION = 0.9  # of the particles in the bowl, thesis 2.1.1
 BOWL_XY = 0.05  # m: a particle is in the bowl within this horizontal distance of its centre
-BOWL_Z = 0.02  # m: ... and this height above or below its floor (REFERENCE.md section 3)
+BOWL_Z = 0.02  # m: ... and this height above or below its floor (gym-grasp's success test)
 CUP_IN_BOWL_XY = 0.052  # m: the cup sits in the bowl when its base centre is inside the bowl...
 CUP_IN_BOWL_Z = 0.05  # m: ... with its base this low
 SETTLE_TIME = 0.3  # s the particles get to settle in the cup at reset
 
 
 class PourCupEnv(GraspEnv):
+    """Pour the particles from the cup into the bowl.
+
+    ## Description
+    See the module docstring: the hand hooks the cup's bar handle and tips the cup over its back
+    edge so that the particles run into the bowl.
+
+    ## Action Space
+    `Box(-1, 1, (11,))`: the relative wrist and finger control of `gym_grasp.base`.
+
+    ## Observation Space
+    `Dict(agent_pos, environment_state)` from the selected `obs_types`; by default `handPose`,
+    `handDofPos`, `fullCupPose` and `emptyCupPose` (the cup and the bowl). Task types:
+    `fullCupPose`, `emptyCupPose`.
+
+    ## Rewards
+    Sparse: 0 on success, -1 otherwise. `info["dense_reward"]`: minus the palm-to-handle
+    distance, plus 2 x the fraction in the bowl, minus the fraction spilled elsewhere.
+
+    ## Starting State
+    The particles settle in the upright cup for `SETTLE_TIME`; the palm at the default pose plus
+    up to 2 cm per axis.
+
+    ## Episode End
+    Terminates on success (see the module docstring); truncates at the task's horizon.
+    """
+
+    task_spec = TASKS["PourCup-v0"]
     xml_file = "pour_cup.xml"
-    task = "PourCup-v0"
-    task_description = "Pour the particles from the cup into the bowl."
-    horizon = TASKS["PourCup-v0"].horizon
-    task_obs_types = TASKS["PourCup-v0"].task_obs_types
-    default_obs_types = TASKS["PourCup-v0"].default_obs_types
     object_body = "cup"
     default_hand_pos = (0.52, 0.0, 0.25)  # palm down, fingers toward the cup
     default_fingers = (0.0, 0.0, 0.6, 0.6, 0.6)
@@ -56,8 +77,7 @@ class PourCupEnv(GraspEnv):
         free = slice(len(self._init_qpos) - 7 * (self.n_particles + 1), None)
         d.qpos[free] = self._init_qpos[free]
         d.qvel[len(d.qvel) - 6 * (self.n_particles + 1) :] = 0.0
-        for _ in range(round(SETTLE_TIME / self.model.opt.timestep)):
-            mujoco.mj_step(self.model, d)
+        self.settle(SETTLE_TIME)
 
     def particles_in_bowl(self) -> float:
         rel = self.data.xpos[self._particles] - self.data.site_xpos[self._bowl_site]
