@@ -13,14 +13,17 @@ from __future__ import annotations
 
 import argparse
 import shutil
+import sys
 import tempfile
 from pathlib import Path
 
 import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from _common import median, other_cpu_percent, table, timed  # noqa: E402
+from hdf5_fixtures import write_teleop_hdf5  # noqa: E402
 from lerobot.datasets.lerobot_dataset import LeRobotDataset  # noqa: E402
 from lerobot_histcql.converters import read_teleop, write_dataset  # noqa: E402
-from lerobot_histcql.converters.samples import write_teleop_hdf5  # noqa: E402
 
 from lerobot_histcql.data import InMemoryWindowDataset  # noqa: E402
 

@@ -6,9 +6,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from lerobot_histcql.converters import robomimic, teleop
+from lerobot_histcql.converters import robomimic, teleop_layout
 from lerobot_histcql.converters.errors import ConversionError
-from lerobot_histcql.converters.writer import write_dataset
 
 PROG = "lerobot-histcql-convert"
 
@@ -49,26 +48,34 @@ def build_parser() -> argparse.ArgumentParser:
     )
 
     tp = formats.add_parser("teleop", help="gym-grasp teleoperation / demonstrator file")
-    common(tp, teleop.DEFAULT_FPS)
+    common(tp, teleop_layout.DEFAULT_FPS)
     tp.add_argument(
         "--obs-types",
         type=_key_list,
         default=None,
         help="observation types (default: env_args default_obs_types)",
     )
-    tp.add_argument("--reward", choices=sorted(teleop.REWARD_KEYS), default="sparse", help="reward to store")
+    tp.add_argument(
+        "--reward", choices=sorted(teleop_layout.REWARD_KEYS), default="sparse", help="reward to store"
+    )
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    # pyarrow and pandas (the writer) and the gym-grasp vocabulary load only when there is work to do.
+    from lerobot_histcql.converters.writer import check_fps, write_dataset
+
     try:
+        check_fps(args.fps)
         if args.format == "robomimic":
             source = robomimic.read_robomimic(args.input, args.state_keys, args.env_state_keys)
             task = args.task or source.env_args.get("env_name") or args.input.stem
         else:
-            source = teleop.read_teleop(args.input, args.obs_types, args.reward)
-            task = args.task or source.env_args.get("task") or args.input.stem
+            from lerobot_histcql.converters.teleop import read_teleop
+
+            source = read_teleop(args.input, args.obs_types, args.reward)
+            task = args.task or source.env_args.get(teleop_layout.TASK_ARG) or args.input.stem
         root = write_dataset(
             source, args.repo_id, args.root, fps=args.fps, task=task, overwrite=args.overwrite
         )

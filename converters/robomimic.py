@@ -1,27 +1,18 @@
-"""robomimic low-dim HDF5 -> LeRobotDataset (REFERENCE.md section 2).
+"""robomimic low-dim HDF5 -> LeRobotDataset.
 
-Rewards stay r(s') in {0, 1} and dones keep robomimic's done mode 2; `next.success` is a reward
-of 1. Quaternion components are named in the file's own order: robosuite writes (x, y, z, w).
+robomimic's layout: `data/demo_N/{actions, rewards, dones, obs/<key>, next_obs/<key>}`, the env
+in `data.attrs["env_args"]` and filter keys under `mask/`. Rewards stay r(s') in {0, 1} and dones
+keep robomimic's done mode 2; `next.success` is a reward of 1. Quaternion components are named in
+the file's own order: robosuite writes (x, y, z, w).
 """
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
-from lerobot_histcql.converters.errors import ConversionError
-from lerobot_histcql.converters.source import (
-    Episode,
-    SourceData,
-    as_float32,
-    check_lengths,
-    demo_names,
-    open_demo_file,
-    read_array,
-    truncated_flags,
-)
-from tqdm import tqdm
+from lerobot_histcql.converters.source import Recipe, SourceData, read_source
 
 DEFAULT_STATE_KEYS = ("robot0_eef_pos", "robot0_eef_quat", "robot0_gripper_qpos")
 DEFAULT_ENV_STATE_KEYS = ("object",)
@@ -54,96 +45,21 @@ def read_robomimic(
     state_keys: list[str] | None = None,
     env_state_keys: list[str] | None = None,
 ) -> SourceData:
-    path = Path(path)
-    with open_demo_file(path) as f:
-        names = demo_names(f, path)
-        data = f["data"]
-        if state_keys is None:
-            first_obs = data[names[0]].get("obs")
-            state_keys = default_state_keys(list(first_obs.keys()) if first_obs is not None else [])
-        env_state_keys = list(DEFAULT_ENV_STATE_KEYS) if env_state_keys is None else env_state_keys
-        try:
-            env_args = json.loads(data.attrs.get("env_args", "{}"))
-        except json.JSONDecodeError as exc:
-            raise ConversionError(
-                f"env_args is not valid JSON ({exc.msg})", file=path, key="data/env_args"
-            ) from exc
+    """Read a robomimic low-dim file; `state_keys` default to the eef pose and gripper of each robot."""
 
-        sizes: dict[str, int] = {}
-        episodes = []
-        for name in tqdm(names, desc=f"read {path.name}", unit="demo", leave=False):
-            demo = data[name]
-            arrays = {
-                "actions": read_array(demo, "actions", path, name, ndim=2),
-                "rewards": read_array(demo, "rewards", path, name, ndim=1),
-                "dones": read_array(demo, "dones", path, name, ndim=1),
-            }
-            for key in [*state_keys, *env_state_keys]:
-                arrays[f"obs/{key}"] = read_array(demo, f"obs/{key}", path, name, ndim=2)
-            check_lengths(arrays, path, name)
-            for key, values in arrays.items():
-                if key in ("rewards", "dones"):
-                    continue
-                expected = sizes.setdefault(key, values.shape[1])
-                if values.shape[1] != expected:
-                    raise ConversionError(
-                        f"has {values.shape[1]} dimensions, earlier demos have {expected}",
-                        file=path,
-                        demo=name,
-                        key=key,
-                    )
+    def recipe(env_args: dict[str, Any], first_obs_keys: list[str]) -> Recipe:
+        return Recipe(
+            source_format="robomimic",
+            state_keys=list(default_state_keys(first_obs_keys) if state_keys is None else state_keys),
+            env_state_keys=list(DEFAULT_ENV_STATE_KEYS if env_state_keys is None else env_state_keys),
+            reward_key="rewards",
+            success_key="rewards",
+            is_success=_reward_one,
+            component_names=component_names,
+        )
 
-            def part(
-                keys: list[str], arrays: dict = arrays, length: int = len(arrays["actions"])
-            ) -> np.ndarray:
-                if not keys:
-                    return np.zeros((length, 0), dtype=np.float32)
-                return as_float32(np.concatenate([arrays[f"obs/{k}"] for k in keys], axis=1))
-
-            done = arrays["dones"].astype(bool)
-            episodes.append(
-                Episode(
-                    name=name,
-                    state=part(state_keys),
-                    environment_state=part(env_state_keys),
-                    action=as_float32(arrays["actions"]),
-                    reward=as_float32(arrays["rewards"]),
-                    done=done,
-                    success=arrays["rewards"] > 0,
-                    truncated=truncated_flags(done),
-                )
-            )
-        masks = _read_masks(f, names, path)
-
-    def names_for(keys: list[str]) -> list[str]:
-        return [n for k in keys for n in component_names(k, sizes[f"obs/{k}"])]
-
-    return SourceData(
-        source_format="robomimic",
-        file=path,
-        env_args=env_args,
-        reward_key="rewards",
-        state_keys=list(state_keys),
-        env_state_keys=list(env_state_keys),
-        key_sizes={k: sizes[f"obs/{k}"] for k in [*state_keys, *env_state_keys]},
-        state_names=names_for(state_keys),
-        env_state_names=names_for(env_state_keys),
-        action_names=[f"action.{i}" for i in range(sizes["actions"])],
-        episodes=episodes,
-        masks=masks,
-    )
+    return read_source(path, recipe)
 
 
-def _read_masks(f, names: list[str], path: Path) -> dict[str, list[int]]:
-    """robomimic filter keys (`mask/train`, ...) as lists of episode indices in our episode order."""
-    if "mask" not in f:
-        return {}
-    position = {name: i for i, name in enumerate(names)}
-    masks = {}
-    for key in f["mask"]:
-        demos = [n.decode() if isinstance(n, bytes) else str(n) for n in f["mask"][key][()]]
-        unknown = [n for n in demos if n not in position]
-        if unknown:
-            raise ConversionError(f"names unknown demos {unknown[:5]}", file=path, key=f"mask/{key}")
-        masks[key] = sorted(position[n] for n in demos)
-    return masks
+def _reward_one(rewards: np.ndarray) -> np.ndarray:
+    return rewards > 0

@@ -1,12 +1,8 @@
-"""Writers of small robomimic-format and gym-grasp teleop-format HDF5 files.
+"""A small robomimic-format low-dim HDF5 file of synthetic data, for `examples/demo.py`.
 
-Synthetic data in the exact source layouts, for tests, benchmarks and the demo (robosuite is not
-needed to try the robomimic converter).
-
-They follow the layouts in shared/REFERENCE.md sections 2 and 3 key for key: robomimic stores
-float64 low-dim observations, sparse 0/1 rewards r(s') and done mode 2; gym-grasp demos store
-`actions`, `sparse_rewards` (0 on success, -1 otherwise), `dense_rewards`, `dones` and every
-observation type under `obs/` and `next_obs/`.
+The same writer as `tests/hdf5_fixtures.py`'s, kept importable from the package until the demo
+imports it from there; robomimic's layout key for key (float64 observations, sparse 0/1 rewards
+r(s'), done mode 2), so the robomimic converter is tried without robosuite.
 """
 
 from __future__ import annotations
@@ -16,7 +12,6 @@ from pathlib import Path
 
 import h5py
 import numpy as np
-from gym_grasp.obs_spec import OBS_SIZES, ROBOT_OBS_TYPES
 
 ROBOMIMIC_LOW_DIM = {
     "robot0_eef_pos": 3,
@@ -31,10 +26,6 @@ ROBOMIMIC_LOW_DIM = {
     "robot0_joint_vel": 7,
     "object": 10,
 }
-
-# Every type a gym-grasp OpenDrawer demo records: all robot types and the drawer's.
-TELEOP_OBS_TYPES = (*ROBOT_OBS_TYPES, "handlePos", "drawerOpening")
-TELEOP_DEFAULT_OBS_TYPES = ["handPose", "handDofPos", "drawerOpening"]
 
 
 def _obs_and_next(rng: np.random.Generator, length: int, size: int, dtype) -> tuple[np.ndarray, np.ndarray]:
@@ -86,40 +77,4 @@ def write_robomimic_hdf5(
                 demo.create_dataset(f"next_obs/{key}", data=next_obs)
         for key, names in masks.items():
             f.create_dataset(f"mask/{key}", data=np.array([n.encode() for n in names], dtype="S"))
-    return path
-
-
-def write_teleop_hdf5(
-    path: Path,
-    lengths: tuple[int, ...] = (10, 14, 8),
-    seed: int = 0,
-    default_obs_types: list[str] | None = TELEOP_DEFAULT_OBS_TYPES,
-    truncated_last: bool = True,
-) -> Path:
-    """A gym-grasp OpenDrawer demo file; every demo but (optionally) the last ends in success and done."""
-    rng = np.random.default_rng(seed)
-    with h5py.File(path, "w") as f:
-        data = f.create_group("data")
-        env_args = {"task": "OpenDrawer-v0", "seed": seed, "demonstrator": {"kind": "human"}}
-        if default_obs_types is not None:
-            env_args["default_obs_types"] = default_obs_types
-        data.attrs["env_args"] = json.dumps(env_args)
-        data.attrs["total"] = int(sum(lengths))
-        for i, length in enumerate(lengths):
-            demo = data.create_group(f"demo_{i}")
-            demo.attrs["num_samples"] = length
-            demo.create_dataset("actions", data=rng.uniform(-1, 1, size=(length, 11)).astype(np.float32))
-            succeeds = not (truncated_last and i == len(lengths) - 1)
-            sparse = -np.ones(length, dtype=np.float32)
-            dones = np.zeros(length, dtype=bool)
-            if succeeds:
-                sparse[-1] = 0.0
-                dones[-1] = True
-            demo.create_dataset("sparse_rewards", data=sparse)
-            demo.create_dataset("dense_rewards", data=rng.normal(size=length).astype(np.float32))
-            demo.create_dataset("dones", data=dones)
-            for obs_type in TELEOP_OBS_TYPES:
-                obs, next_obs = _obs_and_next(rng, length, OBS_SIZES[obs_type], np.float32)
-                demo.create_dataset(f"obs/{obs_type}", data=obs)
-                demo.create_dataset(f"next_obs/{obs_type}", data=next_obs)
     return path

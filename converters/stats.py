@@ -11,8 +11,10 @@ evaluated with `np.linspace`'s own arithmetic, so every number (and dtype) is Le
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
-from lerobot.datasets.compute_stats import DEFAULT_QUANTILES, get_feature_stats
+from lerobot_histcql.converters.lerobot_v3 import DEFAULT_QUANTILES
 
 NUM_BINS = 5000  # RunningQuantileStats' default
 QUANTILE_KEYS = [f"q{int(q * 100):02d}" for q in DEFAULT_QUANTILES]
@@ -78,11 +80,40 @@ def _quantiles(
     return value, interpolated
 
 
-def episodes_feature_stats(values: np.ndarray, lengths: list[int]) -> list[dict[str, np.ndarray]]:
-    """`get_feature_stats(episode, axis=0, keepdims=values.ndim == 1)` for each consecutive episode.
+def _small_sample_stats(episode: np.ndarray) -> dict[str, np.ndarray]:
+    """LeRobot's statistics of a one-frame episode: no histogram, every quantile is the mean."""
+    batch = episode.reshape(len(episode), -1)
+    stats = {
+        "min": np.min(batch, axis=0),
+        "max": np.max(batch, axis=0),
+        "mean": np.mean(batch, axis=0),
+        "std": np.std(batch, axis=0),
+        "count": np.array([len(episode)]),
+    }
+    stats.update({key: stats["mean"].copy() for key in QUANTILE_KEYS})
+    if episode.ndim == 1:
+        stats = {k: v if k == "count" else v.reshape(1) for k, v in stats.items()}
+    return stats
 
-    `values` holds the episodes' frames back to back: (F,) or (F, D), with `sum(lengths) == F`.
+
+def _per_episode(reduce, batch: np.ndarray, lengths: np.ndarray, bounds: np.ndarray) -> np.ndarray:
+    """`reduce(episode, axis=0)` of every episode, (E, D), bit for bit.
+
+    A float sum's rounding depends on numpy's summation order, which depends on the episode
+    length (pairwise within a contiguous run, row after row across dimensions). Episodes of equal
+    length are stacked (k, L, D) and reduced along axis 1, which takes exactly that order: one
+    numpy call per distinct length instead of one per episode.
     """
+    out = np.empty((len(lengths), batch.shape[1]), dtype=batch.dtype)
+    for length in np.unique(lengths):
+        episodes = np.flatnonzero(lengths == length)
+        rows = (bounds[episodes][:, None] + np.arange(length)).reshape(-1)
+        out[episodes] = reduce(batch[rows].reshape(len(episodes), length, -1), axis=1)
+    return out
+
+
+def _feature_stats(values: np.ndarray, lengths: list[int]) -> dict[str, Any]:
+    """Per-episode min, max, mean, std and quantiles of one feature, each (E, D), quantiles (Q, E * D)."""
     if values.ndim not in (1, 2) or sum(lengths) != len(values):
         raise ValueError(
             f"expected (F,) or (F, D) values for {sum(lengths)} frames, got shape {values.shape}"
@@ -90,43 +121,74 @@ def episodes_feature_stats(values: np.ndarray, lengths: list[int]) -> list[dict[
     batch = values.reshape(len(values), -1)
     batch = batch.astype(np.result_type(batch.dtype, np.float32), copy=False)
     num_dims = batch.shape[1]
-    bounds = np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64)
-    # Reductions per episode: their floating-point result depends on numpy's summation order.
-    segments = [batch[a:b] for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
-    mean = np.stack([np.mean(s, axis=0) for s in segments])
-    mean_of_squares = np.stack([np.mean(s**2, axis=0) for s in segments])
-    low = np.stack([np.min(s, axis=0) for s in segments])
-    high = np.stack([np.max(s, axis=0) for s in segments])
+    episode_lengths = np.asarray(lengths, dtype=np.int64)
+    bounds = np.concatenate([[0], np.cumsum(episode_lengths)]).astype(np.int64)
+    mean = _per_episode(np.mean, batch, episode_lengths, bounds)
+    mean_of_squares = _per_episode(np.mean, batch**2, episode_lengths, bounds)
+    low = np.minimum.reduceat(batch, bounds[:-1], axis=0)  # order does not matter for min / max
+    high = np.maximum.reduceat(batch, bounds[:-1], axis=0)
     start, stop = low - 1e-10, high + 1e-10  # RunningQuantileStats' edge padding, in the data's dtype
 
     # Columns are (episode, dimension) pairs; each sample is binned against its own episode's edges.
     episode_of_frame = np.repeat(np.arange(len(lengths)), lengths)
-    column_start = start[episode_of_frame]  # (F, D)
-    column_stop = stop[episode_of_frame]
-    frame_bins = _bins(batch, column_start, column_stop)
+    frame_bins = _bins(batch, start[episode_of_frame], stop[episode_of_frame])
     columns = episode_of_frame[:, None] * num_dims + np.arange(num_dims)[None, :]
-    counts = np.repeat(np.asarray(lengths, dtype=np.float64), num_dims)
+    counts = np.repeat(episode_lengths.astype(np.float64), num_dims)
     q_values, q_interpolated = _quantiles(
         columns.ravel(), frame_bins.ravel(), counts, start.reshape(-1), stop.reshape(-1)
     )
-
-    results = []
     std = np.sqrt(np.maximum(0, mean_of_squares - mean**2))
+    return {
+        "min": low,
+        "max": high,
+        "mean": mean,
+        "std": std,
+        "quantiles": q_values,
+        "interpolated": q_interpolated,
+        "dtype": batch.dtype,
+    }
+
+
+def episodes_feature_stats(values: np.ndarray, lengths: list[int]) -> list[dict[str, np.ndarray]]:
+    """`get_feature_stats(episode, axis=0, keepdims=values.ndim == 1)` for each consecutive episode.
+
+    `values` holds the episodes' frames back to back: (F,) or (F, D), with `sum(lengths) == F`.
+    """
+    computed = _feature_stats(values, lengths)
+    num_dims = computed["mean"].shape[1]
+    bounds = np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64)
+    results = []
     for e, length in enumerate(lengths):
-        if length < 2:  # LeRobot's small-sample path
-            episode = values[bounds[e] : bounds[e + 1]]
-            results.append(get_feature_stats(episode, axis=0, keepdims=values.ndim == 1))
+        if length < 2:
+            results.append(_small_sample_stats(values[bounds[e] : bounds[e + 1]]))
             continue
         cols = slice(e * num_dims, (e + 1) * num_dims)
-        stats = {"min": low[e], "max": high[e], "mean": mean[e], "std": std[e], "count": np.array([length])}
+        stats = {name: computed[name][e] for name in ("min", "max", "mean", "std")}
+        stats["count"] = np.array([length])
         for i, key in enumerate(QUANTILE_KEYS):
             # LeRobot collects python scalars: float64 once any was interpolated, else the edges' dtype.
-            dtype = np.float64 if q_interpolated[i, cols].any() else batch.dtype
-            stats[key] = q_values[i, cols].astype(dtype)
+            dtype = np.float64 if computed["interpolated"][i, cols].any() else computed["dtype"]
+            stats[key] = computed["quantiles"][i, cols].astype(dtype)
         if values.ndim == 1:
             stats = {k: v if k == "count" else v.reshape(1) for k, v in stats.items()}
         results.append(stats)
     return results
+
+
+def stacked_feature_stats(values: np.ndarray, lengths: list[int]) -> dict[str, np.ndarray]:
+    """`np.stack` of `episodes_feature_stats`' per-episode arrays, (E, ...) per statistic, without
+    building them one episode at a time (the form LeRobot's `aggregate_stats` stacks them into)."""
+    if min(lengths) < 2:  # one-frame episodes take LeRobot's other path, with other dtypes
+        per_episode = episodes_feature_stats(values, lengths)
+        return {name: np.stack([ep[name] for ep in per_episode]) for name in per_episode[0]}
+    computed = _feature_stats(values, lengths)
+    num_episodes, num_dims = computed["mean"].shape
+    stats = {name: computed[name] for name in ("min", "max", "mean", "std")}
+    stats["count"] = np.asarray(lengths, dtype=np.int64)[:, None]
+    for i, key in enumerate(QUANTILE_KEYS):
+        dtype = np.float64 if computed["interpolated"][i].any() else computed["dtype"]
+        stats[key] = computed["quantiles"][i].reshape(num_episodes, num_dims).astype(dtype)
+    return stats
 
 
 def episodes_stats(
@@ -135,3 +197,10 @@ def episodes_stats(
     """`compute_episode_stats` of every episode, for numeric (non-image) columns of back-to-back episodes."""
     per_key = {key: episodes_feature_stats(values, lengths) for key, values in columns.items()}
     return [{key: per_key[key][e] for key in columns} for e in range(len(lengths))]
+
+
+def stacked_episodes_stats(
+    columns: dict[str, np.ndarray], lengths: list[int]
+) -> dict[str, dict[str, np.ndarray]]:
+    """`episodes_stats` stacked per column and statistic: `[key][name]` is (E, ...)."""
+    return {key: stacked_feature_stats(values, lengths) for key, values in columns.items()}

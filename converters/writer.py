@@ -2,39 +2,38 @@
 
 LeRobot's own writer (`add_frame` + `save_episode`) builds a `datasets.Dataset`, rewrites
 `info.json` and re-aggregates `stats.json` once per episode, which caps it at a few hundred
-frames/s here. We write the same files once: the frame table straight from numpy through pyarrow,
+frames/s. We write the same files once: the frame table straight from numpy through pyarrow,
 the episode table in one go, and `stats.json` from per-episode statistics computed as LeRobot's
-`compute_episode_stats` does (`stats.py`) and LeRobot's own `aggregate_stats`, so the numbers are
-the ones LeRobot itself would have written. Everything is built in a temporary folder next to
-the destination and moved into place only when complete.
+`compute_episode_stats` does (`stats.py`) and aggregated as LeRobot's `aggregate_stats` does
+(`lerobot_v3.py`, which states the format without importing LeRobot and with it torch).
+Everything is built in a locked, hidden folder next to the destination and moved into place
+only when complete.
 """
 
 from __future__ import annotations
 
+import fcntl
+import glob
 import json
 import os
 import shutil
 import tempfile
+import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
-from lerobot.datasets.compute_stats import aggregate_stats
-from lerobot.datasets.dataset_metadata import LeRobotDatasetMetadata
-from lerobot.datasets.feature_utils import get_hf_features_from_features
-from lerobot.datasets.io_utils import write_info, write_stats, write_tasks
-from lerobot.datasets.utils import DEFAULT_EPISODES_PATH, update_chunk_file_indices
-from lerobot.utils.constants import HF_LEROBOT_HOME
+from lerobot_histcql.converters import lerobot_v3
 from lerobot_histcql.converters.errors import ConversionError
 from lerobot_histcql.converters.source import SourceData
-from lerobot_histcql.converters.stats import episodes_stats
+from lerobot_histcql.converters.stats import stacked_episodes_stats
 from tqdm import tqdm
 
 SOURCE_INFO_PATH = "meta/source.json"
-_EPISODE_COLUMNS = {
+# dataset column -> Episode attribute
+EPISODE_COLUMNS = {
     "observation.state": "state",
     "observation.environment_state": "environment_state",
     "action": "action",
@@ -65,7 +64,7 @@ def _frame_columns(source: SourceData, features: dict, fps: int) -> dict[str, np
     lengths = [len(e) for e in source.episodes]
     columns = {
         key: np.concatenate([getattr(e, attr) for e in source.episodes])
-        for key, attr in _EPISODE_COLUMNS.items()
+        for key, attr in EPISODE_COLUMNS.items()
         if key in features
     }
     frame_index = np.concatenate([np.arange(n, dtype=np.int64) for n in lengths])
@@ -83,6 +82,14 @@ def _arrow_column(values: np.ndarray, feature: dict) -> pa.Array:
         return pa.array(np.ascontiguousarray(values.reshape(-1), dtype=dtype))
     flat = pa.array(np.ascontiguousarray(values, dtype=dtype).reshape(-1))
     return pa.FixedSizeListArray.from_arrays(flat, feature["shape"][0])
+
+
+def _list_column(values: np.ndarray) -> pa.ListArray:
+    """Rows of (E, D) values as a list column, typed as pyarrow infers it from Python lists."""
+    if np.issubdtype(values.dtype, np.floating):
+        values = values.astype(np.float64)  # Python floats: list<double>
+    offsets = np.arange(0, values.size + 1, values.shape[1], dtype=np.int32)
+    return pa.ListArray.from_arrays(pa.array(offsets), pa.array(values.reshape(-1)))
 
 
 def _frame_bytes(features: dict) -> int:
@@ -103,85 +110,61 @@ def _plan_files(lengths: list[int], bytes_per_frame: int, max_file_mb: float) ->
     return groups
 
 
-def _write_bulk(
-    source: SourceData, repo_id: str, root: Path, fps: int, task: str, robot_type: str | None
-) -> None:
-    features = dataset_features(source)
-    meta = LeRobotDatasetMetadata.create(
-        repo_id, fps, features, robot_type=robot_type, root=root, use_videos=False
-    )
-    features = meta.features  # now with LeRobot's index columns
-    hf_features = get_hf_features_from_features(features)
-    schema = hf_features.arrow_schema
-    write_tasks(pd.DataFrame({"task_index": [0]}, index=pd.Index([task], name="task")), root)
+def _write_bulk(source: SourceData, root: Path, fps: int, task: str, robot_type: str | None) -> None:
+    features = lerobot_v3.with_index_features(dataset_features(source))
+    schema = lerobot_v3.arrow_schema(features)
+    root.mkdir(parents=True)
+    lerobot_v3.write_tasks(task, root)
 
     lengths = [len(e) for e in source.episodes]
     starts = np.concatenate([[0], np.cumsum(lengths)]).astype(int)
     columns = _frame_columns(source, features, fps)
-    stats_per_episode = episodes_stats(columns, lengths)
-    episode_rows: list[dict[str, Any]] = []
+    stats = stacked_episodes_stats(columns, lengths)
+    file_of_episode = np.empty((len(lengths), 2), dtype=np.int64)  # (chunk, file) of each episode
     chunk_index, file_index = 0, 0
-    file_groups = _plan_files(lengths, _frame_bytes(features), meta.data_files_size_in_mb)
+    file_groups = _plan_files(lengths, _frame_bytes(features), lerobot_v3.DEFAULT_DATA_FILE_SIZE_IN_MB)
     for group_number, group in enumerate(
         tqdm(file_groups, desc="write data files", unit="file", leave=False)
     ):
         if group_number > 0:
-            chunk_index, file_index = update_chunk_file_indices(chunk_index, file_index, meta.chunks_size)
-        for i in group:
-            episode_rows.append(
-                {
-                    "episode_index": i,
-                    "tasks": [task],
-                    "length": lengths[i],
-                    "data/chunk_index": chunk_index,
-                    "data/file_index": file_index,
-                    "dataset_from_index": int(starts[i]),
-                    "dataset_to_index": int(starts[i + 1]),
-                    **{
-                        f"stats/{key}/{name}": value.tolist()
-                        for key, feature_stats in stats_per_episode[i].items()
-                        for name, value in feature_stats.items()
-                    },
-                    "meta/episodes/chunk_index": 0,
-                    "meta/episodes/file_index": 0,
-                }
-            )
+            chunk_index, file_index = lerobot_v3.next_chunk_file(chunk_index, file_index)
+        file_of_episode[group] = chunk_index, file_index
         rows = slice(starts[group[0]], starts[group[-1] + 1])
         arrays = [_arrow_column(columns[name][rows], features[name]) for name in schema.names]
-        path = root / meta.data_path.format(chunk_index=chunk_index, file_index=file_index)
+        path = root / lerobot_v3.DATA_PATH.format(chunk_index=chunk_index, file_index=file_index)
         path.parent.mkdir(parents=True, exist_ok=True)
         pq.write_table(pa.Table.from_arrays(arrays, schema=schema), path, compression="snappy")
 
-    episodes_path = root / DEFAULT_EPISODES_PATH.format(chunk_index=0, file_index=0)
+    # The episode table, one column at a time, as LeRobot's `save_episode` lays out its rows.
+    num_episodes = len(lengths)
+    zeros = np.zeros(num_episodes, dtype=np.int64)
+    episodes = {
+        "episode_index": np.arange(num_episodes, dtype=np.int64),
+        "tasks": _list_column(np.full((num_episodes, 1), task)),
+        "length": np.asarray(lengths, dtype=np.int64),
+        "data/chunk_index": file_of_episode[:, 0],
+        "data/file_index": file_of_episode[:, 1],
+        "dataset_from_index": starts[:-1].astype(np.int64),
+        "dataset_to_index": starts[1:].astype(np.int64),
+        **{
+            f"stats/{key}/{name}": _list_column(values)
+            for key, feature_stats in stats.items()
+            for name, values in feature_stats.items()
+        },
+        "meta/episodes/chunk_index": zeros,
+        "meta/episodes/file_index": zeros,
+    }
+    episode_arrays = [pa.array(v) if isinstance(v, np.ndarray) else v for v in episodes.values()]
+    episodes_path = root / lerobot_v3.EPISODES_PATH.format(chunk_index=0, file_index=0)
     episodes_path.parent.mkdir(parents=True, exist_ok=True)
-    episodes_table = pa.Table.from_pylist(episode_rows)
-    pq.write_table(episodes_table, episodes_path, compression="snappy")
+    pq.write_table(
+        pa.Table.from_arrays(episode_arrays, names=list(episodes)), episodes_path, compression="snappy"
+    )
 
-    meta.info.total_episodes = len(lengths)
-    meta.info.total_frames = int(starts[-1])
-    meta.info.total_tasks = 1
-    meta.info.splits = {"train": f"0:{len(lengths)}"}
-    write_info(meta.info, root)
-    write_stats(aggregate_stats(stats_per_episode), root)
-
-
-def write_frame_by_frame(source: SourceData, repo_id: str, root: Path, fps: int, task: str) -> None:
-    """The same dataset through LeRobot's public writer (`add_frame` + `save_episode`).
-
-    The baseline our bulk writer is measured and checked against; it writes into `root` directly.
-    """
-    from lerobot.datasets.lerobot_dataset import LeRobotDataset
-
-    features = dataset_features(source)
-    dataset = LeRobotDataset.create(repo_id, fps=fps, features=features, root=root, use_videos=False)
-    for episode in tqdm(source.episodes, desc="write episodes (LeRobot add_frame)", unit="ep", leave=False):
-        columns = {key: getattr(episode, attr) for key, attr in _EPISODE_COLUMNS.items() if key in features}
-        for t in range(len(episode)):
-            dataset.add_frame(
-                {key: np.atleast_1d(values[t]) for key, values in columns.items()} | {"task": task}
-            )
-        dataset.save_episode()
-    dataset.finalize()
+    info = lerobot_v3.info(fps, features, num_episodes, int(starts[-1]), robot_type)
+    lerobot_v3.write_json(info, root / lerobot_v3.INFO_PATH)
+    aggregated = lerobot_v3.aggregate_stats(stats, np.asarray(lengths, dtype=np.int64))
+    lerobot_v3.write_json(lerobot_v3.serialize_stats(aggregated), root / lerobot_v3.STATS_PATH)
 
 
 def source_info(source: SourceData) -> dict[str, Any]:
@@ -208,8 +191,60 @@ def source_info(source: SourceData) -> dict[str, Any]:
     }
 
 
+def check_fps(fps: int) -> None:
+    """A dataset's frame rate must be a positive number of frames per second."""
+    if not fps > 0:
+        raise ConversionError(f"fps must be a positive number of frames per second, got {fps}")
+
+
 def resolve_root(repo_id: str, root: Path | str | None) -> Path:
-    return Path(root) if root is not None else HF_LEROBOT_HOME / repo_id
+    return Path(root) if root is not None else lerobot_v3.lerobot_home() / repo_id
+
+
+STAGING_LOCK = ".lock"  # held (flock) by the conversion that owns a staging folder
+STALE_UNLOCKED_S = 60.0  # a staging folder without a lock file is a crash's only after this long
+
+
+def _staging_prefix(final_root: Path) -> str:
+    return f".{final_root.name}.tmp-"
+
+
+def _make_staging(final_root: Path) -> tuple[Path, int]:
+    """A hidden sibling folder of `final_root`, locked for as long as this process holds the fd."""
+    staging = Path(tempfile.mkdtemp(prefix=_staging_prefix(final_root), dir=final_root.parent))
+    lock = os.open(staging / STAGING_LOCK, os.O_RDWR | os.O_CREAT, 0o644)
+    fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    return staging, lock
+
+
+def remove_stale_staging(final_root: Path) -> list[Path]:
+    """Remove the staging folders of conversions to `final_root` that died (a SIGKILL, a power cut).
+
+    The kernel drops a dead process' flock, so a staging folder whose lock can be taken has no
+    owner left; folders of conversions still running keep their lock and are left alone.
+    """
+    removed = []
+    for candidate in final_root.parent.glob(glob.escape(_staging_prefix(final_root)) + "*"):
+        if not candidate.is_dir():
+            continue
+        try:
+            lock = os.open(candidate / STAGING_LOCK, os.O_RDWR)
+        except FileNotFoundError:
+            # created a moment ago and not locked yet, unless it is old
+            if time.time() - candidate.stat().st_mtime > STALE_UNLOCKED_S:
+                shutil.rmtree(candidate, ignore_errors=True)
+                removed.append(candidate)
+            continue
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            continue  # its conversion is still running
+        else:
+            shutil.rmtree(candidate, ignore_errors=True)
+            removed.append(candidate)
+        finally:
+            os.close(lock)
+    return removed
 
 
 def write_dataset(
@@ -223,9 +258,11 @@ def write_dataset(
 ) -> Path:
     """Write `source` as a LeRobotDataset at `root` (default: LeRobot's cache for `repo_id`).
 
-    The dataset is built in a temporary sibling folder and renamed into place, so a failure
-    leaves no partial output; an existing dataset is replaced only with `overwrite`.
+    The dataset is built in a hidden, locked sibling folder and renamed into place, so a failure
+    leaves no partial output; staging folders left by killed conversions are removed first. An
+    existing dataset is replaced only with `overwrite`.
     """
+    check_fps(fps)
     final_root = resolve_root(repo_id, root)
     if final_root.exists() and not overwrite:
         raise ConversionError(
@@ -233,19 +270,20 @@ def write_dataset(
         )
     try:
         final_root.parent.mkdir(parents=True, exist_ok=True)
-        staging = Path(tempfile.mkdtemp(prefix=f".{final_root.name}.tmp-", dir=final_root.parent))
+        remove_stale_staging(final_root)
+        staging, lock = _make_staging(final_root)
     except OSError as exc:
         raise ConversionError(
             f"cannot create the output folder ({exc.strerror or exc})", file=final_root
         ) from exc
     try:
         built = staging / "dataset"
-        _write_bulk(source, repo_id, built, fps, task or "", robot_type)
+        _write_bulk(source, built, fps, task or "", robot_type)
         (built / SOURCE_INFO_PATH).write_text(json.dumps(source_info(source), indent=2))
         if final_root.exists():
-            old = staging / "replaced"
-            os.replace(final_root, old)
+            os.replace(final_root, staging / "replaced")
         os.replace(built, final_root)
     finally:
         shutil.rmtree(staging, ignore_errors=True)
+        os.close(lock)
     return final_root

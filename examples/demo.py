@@ -24,9 +24,11 @@ from pathlib import Path
 
 import torch
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
-from lerobot_histcql.converters.samples import write_robomimic_hdf5
 
 from lerobot_histcql.data import InMemoryWindowDataset, history_indices
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from hdf5_fixtures import write_robomimic_hdf5  # noqa: E402  (a small synthetic robomimic-layout file)
 
 BIN = Path(sys.executable).parent
 # Small networks, faster learning rates and target updates than the thesis' Table A.1.

@@ -1,13 +1,16 @@
 """Every kind of bad input: one clear line naming file, demo and key, exit status 2, nothing written."""
 
+import signal
 import subprocess
+import sys
 from pathlib import Path
 
 import h5py
 import numpy as np
 import pytest
 from hdf5_fixtures import write_robomimic_hdf5, write_teleop_hdf5
-from helpers import console_script
+from helpers import cli_env, console_script
+from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from lerobot_histcql.converters.cli import main
 
 
@@ -170,3 +173,77 @@ def test_console_script_exit_status(tmp_path):
         f"lerobot-histcql-convert: error: {tmp_path / 'missing.hdf5'}: no such file"
     )
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("fps", ["0", "-5"])
+def test_fps_must_be_positive(teleop_file, tmp_path, capsys, fps):
+    assert_refused(capsys, tmp_path / "out", "teleop", str(teleop_file), "--fps", fps,
+                   expect=["fps must be a positive number", f"got {fps}"])  # fmt: skip
+
+
+def test_console_script_fps_zero_is_one_line(teleop_file, tmp_path):
+    result = subprocess.run(
+        [console_script("lerobot-histcql-convert"), "teleop", str(teleop_file), "--repo-id", "t/x", "--fps", "0",
+         "--root", str(tmp_path / "out")],
+        capture_output=True, text=True, timeout=120, env=cli_env(),
+    )  # fmt: skip
+    assert result.returncode == 2
+    assert result.stderr.strip().splitlines() == [
+        "lerobot-histcql-convert: error: fps must be a positive number of frames per second, got 0"
+    ]
+    assert not (tmp_path / "out").exists()
+
+
+# A real conversion that stops once its dataset is complete in the staging folder, so the test can
+# kill it there (the rename into place is all that is left).
+STALLING_CONVERSION = """
+import sys, time
+from lerobot_histcql.converters import cli, writer
+
+build = writer._write_bulk
+
+def build_then_stall(*args):
+    build(*args)
+    print("staged", flush=True)
+    time.sleep(600)
+
+writer._write_bulk = build_then_stall
+sys.exit(cli.main(sys.argv[1:]))
+"""
+
+
+def test_staging_of_a_killed_conversion_is_removed_by_the_next(teleop_file, tmp_path):
+    root = tmp_path / "ds"
+    args = ["teleop", str(teleop_file), "--repo-id", "t/d", "--root", str(root)]
+
+    def staging_folders() -> set[Path]:
+        return {p for p in tmp_path.iterdir() if p.name.startswith(".ds.tmp-")}
+
+    def start_stalled() -> subprocess.Popen:
+        proc = subprocess.Popen(
+            [sys.executable, "-c", STALLING_CONVERSION, *args],
+            stdout=subprocess.PIPE,
+            text=True,
+            env=cli_env(),
+        )
+        assert proc.stdout.readline().strip() == "staged"
+        return proc
+
+    killed = start_stalled()
+    killed.send_signal(signal.SIGKILL)
+    assert killed.wait(timeout=60) == -signal.SIGKILL
+    stale = staging_folders()
+    assert len(stale) == 1 and (next(iter(stale)) / "dataset/meta/info.json").exists() and not root.exists()
+
+    running = start_stalled()  # a conversion still at work keeps its staging folder
+    try:
+        live = staging_folders() - stale
+        assert len(live) == 1
+        assert main(args) == 0
+        assert staging_folders() == live
+        assert LeRobotDataset("t/d", root=root).meta.total_episodes == 3
+    finally:
+        running.kill()
+        running.wait(timeout=60)
+    assert main([*args, "--overwrite"]) == 0
+    assert staging_folders() == set()

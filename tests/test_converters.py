@@ -1,6 +1,8 @@
 """Both converters against their HDF5 sources: values, metadata, stats and LeRobot's own writer."""
 
 import json
+import subprocess
+import sys
 from pathlib import Path
 
 import h5py
@@ -8,10 +10,11 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 from hdf5_fixtures import TELEOP_DEFAULT_OBS_TYPES
+from helpers import cli_env
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
-from lerobot_histcql.converters import read_robomimic, read_teleop, write_dataset
+from lerobot_histcql.converters import lerobot_v3, read_robomimic, read_teleop, write_dataset
 from lerobot_histcql.converters.cli import main
-from lerobot_histcql.converters.writer import write_frame_by_frame
+from lerobot_reference import write_frame_by_frame
 
 
 def _frames(ds: LeRobotDataset, key: str) -> np.ndarray:
@@ -92,10 +95,11 @@ def test_teleop_round_trip_and_truncation(teleop_file, tmp_path):
             g = f["data"][demo]
             rows = episode_index == i
             state = np.concatenate([g["obs/handPose"][()], g["obs/handDofPos"][()]], axis=1)
-            np.testing.assert_array_equal(_frames(ds, "observation.state")[rows], state)
+            np.testing.assert_array_equal(_frames(ds, "observation.state")[rows], state.astype(np.float32))
             # LeRobot stores shape-(1,) features as scalars
             np.testing.assert_array_equal(
-                _frames(ds, "observation.environment_state")[rows], g["obs/drawerOpening"][()].reshape(-1)
+                _frames(ds, "observation.environment_state")[rows],
+                g["obs/drawerOpening"][()].reshape(-1).astype(np.float32),
             )
             np.testing.assert_array_equal(_frames(ds, "next.reward")[rows], g["sparse_rewards"][()])
             np.testing.assert_array_equal(_frames(ds, "next.done")[rows], g["dones"][()])
@@ -122,7 +126,8 @@ def test_teleop_ablation_types_and_dense_reward(teleop_file, tmp_path):
     ]  # fmt: skip
     with h5py.File(teleop_file) as f:
         np.testing.assert_array_equal(
-            _frames(ds, "next.reward")[: len(f["data/demo_0/actions"])], f["data/demo_0/dense_rewards"][()]
+            _frames(ds, "next.reward")[: len(f["data/demo_0/actions"])],
+            f["data/demo_0/dense_rewards"][()].astype(np.float32),
         )
         np.testing.assert_array_equal(
             _frames(ds, "next.success")[: len(f["data/demo_0/actions"])],
@@ -152,6 +157,11 @@ def test_bulk_writer_matches_lerobot_writer(kind, robomimic_file, teleop_file, t
 
     data = "data/chunk-000/file-000.parquet"
     assert pq.read_table(ours / data).equals(pq.read_table(theirs / data))
+    # the features `datasets` reads back (LeRobot's file also carries a per-write fingerprint)
+    hf_features = [
+        json.loads(pq.read_schema(d / data).metadata[b"huggingface"])["info"] for d in (ours, theirs)
+    ]
+    assert hf_features[0] == hf_features[1]
     episodes = "meta/episodes/chunk-000/file-000.parquet"
     assert pq.read_table(ours / episodes).to_pylist() == pq.read_table(theirs / episodes).to_pylist()
     assert pq.read_table(ours / "meta/tasks.parquet").equals(pq.read_table(theirs / "meta/tasks.parquet"))
@@ -213,3 +223,101 @@ def test_robomimic_two_robot_files_default_to_both_robots(robomimic_file, tmp_pa
             [demo[f"robot1_{k}"][()] for k in ("eef_pos", "eef_quat", "gripper_qpos")], axis=1
         )
     np.testing.assert_array_equal(source.episodes[0].state[:, 9:], robot1.astype(np.float32))
+
+
+def test_v3_format_facts_match_lerobot(teleop_file, tmp_path):
+    """What lerobot_v3 states without importing LeRobot is what LeRobot itself defines."""
+    from lerobot.datasets import compute_stats, dataset_metadata, feature_utils
+    from lerobot.datasets import utils as dataset_utils
+    from lerobot.utils.constants import DEFAULT_FEATURES, HF_LEROBOT_HOME
+    from lerobot_histcql.converters.writer import dataset_features
+
+    assert lerobot_v3.CODEBASE_VERSION == dataset_metadata.CODEBASE_VERSION
+    assert lerobot_v3.DEFAULT_CHUNK_SIZE == dataset_utils.DEFAULT_CHUNK_SIZE
+    assert lerobot_v3.DEFAULT_DATA_FILE_SIZE_IN_MB == dataset_utils.DEFAULT_DATA_FILE_SIZE_IN_MB
+    assert lerobot_v3.DEFAULT_VIDEO_FILE_SIZE_IN_MB == dataset_utils.DEFAULT_VIDEO_FILE_SIZE_IN_MB
+    assert (
+        lerobot_v3.INFO_PATH == dataset_utils.INFO_PATH and lerobot_v3.STATS_PATH == dataset_utils.STATS_PATH
+    )
+    assert lerobot_v3.TASKS_PATH == dataset_utils.DEFAULT_TASKS_PATH
+    assert lerobot_v3.DATA_PATH == dataset_utils.DEFAULT_DATA_PATH
+    assert lerobot_v3.EPISODES_PATH == dataset_utils.DEFAULT_EPISODES_PATH
+    assert lerobot_v3.DEFAULT_QUANTILES == compute_stats.DEFAULT_QUANTILES
+    assert lerobot_v3.INDEX_FEATURES == DEFAULT_FEATURES
+    assert lerobot_v3.lerobot_home() == HF_LEROBOT_HOME
+    for chunk, file in [(0, 0), (0, 998), (0, 999), (3, 999)]:
+        assert lerobot_v3.next_chunk_file(chunk, file) == dataset_utils.update_chunk_file_indices(
+            chunk, file, dataset_utils.DEFAULT_CHUNK_SIZE
+        )
+    features = lerobot_v3.with_index_features(dataset_features(read_teleop(teleop_file)))
+    theirs = feature_utils.get_hf_features_from_features(features).arrow_schema
+    assert lerobot_v3.arrow_schema(features).equals(theirs, check_metadata=True)
+
+    import pandas as pd
+    from lerobot.datasets.io_utils import load_tasks, write_tasks
+
+    for task in ("Lift", "open the drawer, then stop"):
+        ours_root, theirs_root = tmp_path / "ours" / task, tmp_path / "theirs" / task
+        lerobot_v3.write_tasks(task, ours_root)
+        write_tasks(pd.DataFrame({"task_index": [0]}, index=pd.Index([task], name="task")), theirs_root)
+        pd.testing.assert_frame_equal(load_tasks(ours_root), load_tasks(theirs_root))
+
+    rng = np.random.default_rng(0)
+    lengths = [5, 17, 2, 40]
+    per_episode = [
+        {
+            "v": {
+                "min": rng.normal(size=3).astype(np.float32),
+                "max": rng.normal(size=3).astype(np.float32),
+                "mean": rng.normal(size=3).astype(np.float32),
+                "std": rng.random(3).astype(np.float32),
+                "count": np.array([n]),
+                "q50": rng.normal(size=3),
+            },
+            "s": {"min": np.array([False]), "max": np.array([True]), "mean": rng.random(1), "std": rng.random(1),
+                  "count": np.array([n]), "q01": rng.random(1)},
+        }
+        for n in lengths
+    ]  # fmt: skip
+    expected = compute_stats.aggregate_stats(per_episode)
+    stacked = {
+        k: {n: np.stack([ep[k][n] for ep in per_episode]) for n in per_episode[0][k]} for k in ("v", "s")
+    }
+    ours = lerobot_v3.aggregate_stats(stacked, np.array(lengths))
+    for key in expected:
+        assert ours[key].keys() == expected[key].keys()
+        for name in expected[key]:
+            np.testing.assert_array_equal(ours[key][name], expected[key][name], err_msg=f"{key} {name}")
+            assert ours[key][name].dtype == expected[key][name].dtype, (key, name)
+
+
+# Runs the CLI in-process, then reports which heavy packages that loaded.
+_IMPORTS_OF = """
+import sys
+from lerobot_histcql.converters.cli import main
+try:
+    main(sys.argv[1:])
+except SystemExit:
+    pass
+heavy = ("torch", "torchvision", "lerobot", "datasets", "gymnasium", "mujoco", "gym_grasp")
+print("loaded:" + ",".join(m for m in heavy if m in sys.modules))
+"""
+
+
+@pytest.mark.parametrize("kind", ["help", "robomimic", "teleop"])
+def test_conversion_imports_nothing_heavy(kind, robomimic_file, teleop_file, tmp_path):
+    """No torch, LeRobot or MuJoCo for `--help` or a conversion; gym-grasp's vocabulary for teleop only."""
+    args = {
+        "help": ["--help"],
+        "robomimic": ["robomimic", str(robomimic_file), "--repo-id", "t/r", "--root", str(tmp_path / "r")],
+        "teleop": ["teleop", str(teleop_file), "--repo-id", "t/t", "--root", str(tmp_path / "t")],
+    }[kind]
+    result = subprocess.run(
+        [sys.executable, "-c", _IMPORTS_OF, *args], capture_output=True, text=True, timeout=120, env=cli_env()
+    )
+    assert result.returncode == 0, result.stderr
+    loaded = set(result.stdout.strip().splitlines()[-1].removeprefix("loaded:").split(",")) - {""}
+    allowed = {"gym_grasp", "gymnasium"} if kind == "teleop" else set()  # gym_grasp's package registers envs
+    assert loaded <= allowed, loaded
+    if kind != "help":
+        assert (tmp_path / kind[0] / "meta/info.json").exists()

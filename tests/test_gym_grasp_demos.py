@@ -3,14 +3,18 @@
 from __future__ import annotations
 
 import json
+import os
+import subprocess
 
 import gym_grasp
 import h5py
 import numpy as np
 import pytest
 from gym_grasp.demonstrators import HumanDemonstrator, make_demonstrator
-from gym_grasp.demos import main, record_demos
+from gym_grasp.demos import OutputPathError, main, record_demos
 from gym_grasp.obs_spec import OBS_SIZES
+from helpers import cli_env, console_script
+from lerobot_histcql.converters import teleop_layout
 from lerobot_histcql.converters.teleop import read_teleop
 
 
@@ -50,6 +54,12 @@ def test_layout_and_content(drawer_files) -> None:
             assert g["dones"][-1] == 1 and not g["dones"][:-1].any()
             assert g["next_obs"]["drawerOpening"][-1, 0] >= 0.20
             assert g["dense_rewards"].shape == (n,)
+            # the dtypes the layout module states, for every array the recorder wrote
+            for key in ("actions", "sparse_rewards", "dense_rewards", "dones"):
+                assert g[key].dtype == teleop_layout.DTYPES[key], key
+            assert {g[f"{part}/{t}"].dtype for part in ("obs", "next_obs") for t in g["obs"]} == {
+                np.dtype("float64")
+            }
 
 
 def test_success_and_lengths(drawer_files) -> None:
@@ -96,7 +106,8 @@ def test_cli(tmp_path, capsys) -> None:
     text = capsys.readouterr().out
     assert "success rate" in text and "attempts" in text
     assert list(tmp_path.iterdir()) == [out]  # no temporary file left behind
-    # hopeless noise: no success, a clear error, and no output file
+    # Hopeless by construction, on any simulator: without noise and with the arm actions capped at 0
+    # the wrist target never moves, so the drawer cannot travel the 0.20 m that success needs.
     bad = tmp_path / "bad.hdf5"
     rc = main(
         [
@@ -111,7 +122,9 @@ def test_cli(tmp_path, capsys) -> None:
             "--max-attempts",
             "2",
             "--noise-std",
-            "3",
+            "0",
+            "--max-arm-action",
+            "0",
             "--no-progress",
         ]
     )
@@ -155,3 +168,47 @@ def test_other_tasks_record_and_convert(tmp_path, task: str, kind: str) -> None:
     spec = gym_grasp.TASKS[task]
     robot = [t for t in spec.default_obs_types if t in ("handPose", "handDofPos")]
     assert src.state_keys == robot and all(ep.success[-1] for ep in src.episodes)
+
+
+def _unwritable_cases(tmp_path):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    read_only = tmp_path / "read_only"
+    read_only.mkdir()
+    read_only.chmod(0o555)
+    return {
+        "missing folder": (tmp_path / "missing" / "demos.hdf5", "does not exist"),
+        "file as folder": (blocker / "demos.hdf5", "is a file, not a folder"),
+        "folder as file": (tmp_path, "it is a folder"),
+        "read-only folder": (read_only / "demos.hdf5", "Permission denied"),
+    }
+
+
+@pytest.mark.parametrize("case", ["missing folder", "file as folder", "folder as file", "read-only folder"])
+def test_cli_refuses_unwritable_out_before_recording(tmp_path, case: str) -> None:
+    out, reason = _unwritable_cases(tmp_path)[case]
+    if case == "read-only folder" and os.access(out.parent, os.W_OK):
+        pytest.skip("this user writes into read-only folders (root)")
+    # 100,000 demos would take hours: only a check before recording ends within the timeout
+    result = subprocess.run(
+        [console_script("lerobot-histcql-demos"), "--task", "OpenDrawer-v0", "--demonstrator", "machine",
+         "--num-demos", "100000", "--out", str(out), "--no-progress"],
+        capture_output=True, text=True, timeout=120, env=cli_env(),
+    )  # fmt: skip
+    assert result.returncode == 2, result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and str(out) in lines[0] and reason in lines[0], lines
+    with pytest.raises(OutputPathError, match=reason):
+        record_demos("OpenDrawer-v0", "machine", 100000, seed=0, out=out, progress=False)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a_file", "read_only"]  # no probe left behind
+
+
+@pytest.mark.parametrize(
+    ("args", "reason"),
+    [(["--demonstrator", "human", "--max-arm-action", "0"], "machine demonstrator only"),
+     (["--demonstrator", "machine", "--max-arm-action", "1.5"], "must be in [0, 1]")],
+)  # fmt: skip
+def test_max_arm_action_is_checked(tmp_path, capsys, args, reason) -> None:
+    out = tmp_path / "demos.hdf5"
+    assert main(["--task", "OpenDrawer-v0", *args, "--out", str(out), "--no-progress"]) == 2
+    assert reason in capsys.readouterr().err and not out.exists()

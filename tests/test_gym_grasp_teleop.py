@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import subprocess
+
 import h5py
 import numpy as np
 import pytest
@@ -16,6 +18,7 @@ from gym_grasp.teleop import (
     KeyHandler,
     TeleopSession,
 )
+from helpers import cli_env, console_script
 from lerobot_histcql.converters.teleop import read_teleop
 
 # action component and sign -> key
@@ -84,3 +87,16 @@ def test_nothing_kept_is_an_error(tmp_path) -> None:
     with pytest.raises(RuntimeError, match="nothing written"):
         s.write(tmp_path / "none.hdf5")
     assert not (tmp_path / "none.hdf5").exists()
+
+
+def test_cli_refuses_unwritable_out_before_the_session(tmp_path) -> None:
+    """No viewer, no env: an output path that cannot be written is refused first, in one line."""
+    out = tmp_path / "missing" / "teleop.hdf5"
+    result = subprocess.run(
+        [console_script("lerobot-histcql-teleop"), "--task", "OpenDrawer-v0", "--out", str(out)],
+        capture_output=True, text=True, timeout=120, env=cli_env(),
+    )  # fmt: skip
+    assert result.returncode == 2, result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and str(out) in lines[0] and "does not exist" in lines[0], lines
+    assert list(tmp_path.iterdir()) == []

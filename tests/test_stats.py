@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 from lerobot.datasets.compute_stats import compute_episode_stats
-from lerobot_histcql.converters.stats import episodes_stats
+from lerobot_histcql.converters.stats import episodes_stats, stacked_episodes_stats
 
 LENGTHS = [100, 37, 2, 1, 64, 5, 250]
 
@@ -46,3 +46,22 @@ def test_equals_lerobot_per_episode(name):
             assert stats[name][stat].dtype == theirs[stat].dtype, (len(episode), stat)
             assert stats[name][stat].shape == theirs[stat].shape, (len(episode), stat)
             np.testing.assert_array_equal(stats[name][stat], theirs[stat], err_msg=f"{len(episode)} {stat}")
+
+
+@pytest.mark.parametrize(
+    "lengths", [LENGTHS, [n for n in LENGTHS if n > 1]], ids=["one-frame episode", "longer"]
+)
+@pytest.mark.parametrize(
+    "name", ["float32 vectors", "float64 vectors", "scalars", "bools", "int64 index", "zeros"]
+)
+def test_stacked_equals_stacking_per_episode(name, lengths):
+    """What the writer aggregates and tabulates: the per-episode statistics stacked, value and dtype."""
+    rng = np.random.default_rng(1)
+    values = np.concatenate([_feature(name, rng, n) for n in lengths])
+    per_episode = episodes_stats({name: values}, lengths)
+    stacked = stacked_episodes_stats({name: values}, lengths)[name]
+    assert list(stacked) == list(per_episode[0][name])
+    for stat, array in stacked.items():
+        expected = np.stack([ep[name][stat] for ep in per_episode])
+        assert array.dtype == expected.dtype and array.shape == expected.shape, stat
+        np.testing.assert_array_equal(array, expected, err_msg=stat)

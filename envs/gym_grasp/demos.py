@@ -1,35 +1,30 @@
 """`lerobot-histcql-demos`: record demonstrations in the gym-grasp demo HDF5 layout.
 
-Layout (robomimic-like, what `lerobot-histcql-convert teleop` reads):
-    data                  attrs: total (samples), env_args (JSON: env_name, env_type, env_kwargs,
-                          task, seed, demonstrator settings, default_obs_types, horizon, fps)
-    data/demo_i           attrs: num_samples, seed
-        actions (N, 11), sparse_rewards (N,), dense_rewards (N,), dones (N,)
-        obs/<type> (N, size), next_obs/<type> (N, size)   for EVERY observation type of the task
-Rewards are those of the transition (r(s')): sparse 0 when the next state is a success, else -1.
+The layout (keys, attributes, dtypes) is `lerobot_histcql.converters.teleop_layout`, the module
+`lerobot-histcql-convert teleop` reads it with; every observation type of the task is recorded, so
+the converter can select any of them later. Only successful episodes are written, and the file
+is moved into place only when complete.
+
 Episode seeds: attempt k of `--seed S` resets the env with `demo_episode_seed(S, k)` =
 `DEMO_SEED_BASE + S * 1_000_003 + k` (stored as demo_i's `seed`). `DEMO_SEED_BASE` (2**40) keeps
-demo episodes out of the small seeds that `lerobot-eval` and `lerobot-histcql-train` evaluate on
-(`start_seed + i`, `--seed` default 1000): before, `--seed 0` recorded seeds 0, 1, 2, ... so an
-evaluation with `--seed 0` replayed the demos' initial states (on CuedDrawer the initial hand pose
-then identifies a memorized demo and with it the cued drawer, which a memoryless policy must not
-know).
-Only successful episodes are written. The file is written under a temporary name and moved into
-place when complete, so a crash never leaves a half-written file at the destination.
+demo episodes apart from the small seeds that `lerobot-eval` and `lerobot-histcql-train` evaluate
+on (`start_seed + i`): an evaluation must not replay the demos' initial states (on CuedDrawer the
+initial hand pose would identify a memorized demo and with it the cued drawer, which a memoryless
+policy must not know).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import h5py
 import numpy as np
+from lerobot_histcql.converters.teleop_layout import DEFAULT_OBS_TYPES_ARG, TASK_ARG, Demo, write_demo_file
 from tqdm import tqdm
 
 import gym_grasp
@@ -61,6 +56,45 @@ class Episode:
     def __len__(self) -> int:
         return len(self.actions)
 
+    def as_demo(self) -> Demo:
+        return Demo(
+            actions=np.asarray(self.actions),
+            sparse_rewards=np.asarray(self.sparse),
+            dense_rewards=np.asarray(self.dense),
+            dones=np.asarray(self.dones),
+            obs={t: np.asarray(v) for t, v in self.obs.items()},
+            next_obs={t: np.asarray(v) for t, v in self.next_obs.items()},
+            seed=self.seed,
+        )
+
+
+class OutputPathError(ValueError):
+    """The output file cannot be written; raised before anything is recorded."""
+
+
+def check_output_file(path: Path | str) -> Path:
+    """Refuse an output file that cannot be written, before minutes of recording are spent on it.
+
+    The folder must exist and accept a new file (probed with a real temporary file, which also
+    catches read-only file systems and permissions that `os.access` misjudges).
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise OutputPathError(f"cannot write {path}: it is a folder")
+    parent = path.parent
+    if not parent.is_dir():
+        blocker = next((p for p in parent.parents if p.exists() and not p.is_dir()), None)
+        if parent.exists() or blocker is not None:
+            raise OutputPathError(f"cannot write {path}: {blocker or parent} is a file, not a folder")
+        raise OutputPathError(f"cannot write {path}: the folder {parent} does not exist")
+    try:
+        handle, probe = tempfile.mkstemp(prefix=f".{path.name}.probe-", dir=parent)
+    except OSError as exc:
+        raise OutputPathError(f"cannot write {path}: {exc.strerror or exc}") from exc
+    os.close(handle)
+    os.unlink(probe)
+    return path
+
 
 def rollout(env: Any, demonstrator: Any, seed: int) -> Episode:
     """One episode with the demonstrator; records every observation type the env offers."""
@@ -91,38 +125,17 @@ def env_args(task: str, seed: int, demonstrator_settings: dict[str, Any]) -> dic
         "env_name": task,
         "env_type": "gym_grasp",
         "env_kwargs": {"obs_types": list(spec.available_obs_types)},
-        "task": task,
+        TASK_ARG: task,
         "seed": seed,
         "demonstrator": demonstrator_settings,
-        "default_obs_types": list(spec.default_obs_types),
+        DEFAULT_OBS_TYPES_ARG: list(spec.default_obs_types),
         "horizon": spec.horizon,
         "fps": round(1.0 / CONTROL_DT),
     }
 
 
 def write_demos(path: Path, episodes: list[Episode], args: dict[str, Any]) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    try:
-        with h5py.File(tmp, "w") as f:
-            data = f.create_group("data")
-            for i, ep in enumerate(episodes):
-                g = data.create_group(f"demo_{i}")
-                g.attrs["num_samples"] = len(ep)
-                g.attrs["seed"] = ep.seed
-                g.create_dataset("actions", data=np.asarray(ep.actions, dtype=np.float64))
-                g.create_dataset("sparse_rewards", data=np.asarray(ep.sparse, dtype=np.float64))
-                g.create_dataset("dense_rewards", data=np.asarray(ep.dense, dtype=np.float64))
-                g.create_dataset("dones", data=np.asarray(ep.dones, dtype=np.int64))
-                for t in ep.obs:
-                    g.create_dataset(f"obs/{t}", data=np.asarray(ep.obs[t], dtype=np.float64))
-                    g.create_dataset(f"next_obs/{t}", data=np.asarray(ep.next_obs[t], dtype=np.float64))
-            data.attrs["total"] = int(sum(len(ep) for ep in episodes))
-            data.attrs["env_args"] = json.dumps(args)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+    write_demo_file(path, [ep.as_demo() for ep in episodes], args)
 
 
 def record_demos(
@@ -142,6 +155,7 @@ def record_demos(
         raise ValueError(f"num_demos must be >= 1, got {num_demos}")
     if seed < 0:
         raise ValueError(f"seed must be >= 0, got {seed}")
+    out = check_output_file(out)
     max_attempts = max_attempts if max_attempts is not None else 2 * num_demos + 20
     demo = make_demonstrator(demonstrator, task, **demonstrator_params)
     env = gym_grasp.make_raw(task, obs_types=list(gym_grasp.TASKS[task].available_obs_types))
@@ -162,7 +176,7 @@ def record_demos(
         raise RuntimeError(
             f"{demonstrator} demonstrator had no successful episode in {attempts} attempts on {task}"
         )
-    write_demos(Path(out), kept, env_args(task, seed, demo.settings()))
+    write_demos(out, kept, env_args(task, seed, demo.settings()))
     lengths = np.array([len(ep) for ep in kept])
     return {
         "task": task,
@@ -192,6 +206,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--max-attempts", type=int, default=None, help="give up after this many episodes")
     p.add_argument("--noise-std", type=float, default=None, help="action noise std (both demonstrators)")
     p.add_argument("--latency-steps", type=int, default=None, help="human proxy: reaction latency")
+    p.add_argument(
+        "--max-arm-action",
+        type=float,
+        default=None,
+        help="machine demonstrator: cap on the 6 arm actions, in [0, 1] (0 holds the wrist still)",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     return p
 
@@ -206,6 +226,14 @@ def main(argv: list[str] | None = None) -> int:
             print("error: --latency-steps applies to the human demonstrator only", file=sys.stderr)
             return 2
         params["latency_steps"] = args.latency_steps
+    if args.max_arm_action is not None:
+        if args.demonstrator != "machine":
+            print("error: --max-arm-action applies to the machine demonstrator only", file=sys.stderr)
+            return 2
+        if not 0.0 <= args.max_arm_action <= 1.0:
+            print(f"error: --max-arm-action must be in [0, 1], got {args.max_arm_action}", file=sys.stderr)
+            return 2
+        params["max_arm_action"] = args.max_arm_action
     try:
         stats = record_demos(
             args.task,
@@ -217,6 +245,9 @@ def main(argv: list[str] | None = None) -> int:
             progress=not args.no_progress,
             **params,
         )
+    except OutputPathError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     except (ValueError, RuntimeError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1

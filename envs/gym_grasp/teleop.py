@@ -29,7 +29,14 @@ import numpy as np
 
 import gym_grasp
 from gym_grasp.base import CONTROL_DT
-from gym_grasp.demos import Episode, demo_episode_seed, env_args, write_demos
+from gym_grasp.demos import (
+    Episode,
+    OutputPathError,
+    check_output_file,
+    demo_episode_seed,
+    env_args,
+    write_demos,
+)
 
 # GLFW key codes (what MuJoCo's viewer passes to key_callback): letters and digits are ASCII.
 KEY_SPACE, KEY_ESCAPE, KEY_ENTER, KEY_BACKSPACE = 32, 256, 257, 259
@@ -193,6 +200,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--pulse-steps", type=int, default=3, help="control steps one key press drives")
     args = p.parse_args(argv)
+    try:
+        check_output_file(args.out)  # before the operator spends a session on it
+    except OutputPathError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     session = TeleopSession(args.task, seed=args.seed, pulse_steps=args.pulse_steps)
     print(__doc__.split("Keys", 1)[1].split("An episode", 1)[0])
     run_viewer(session)
