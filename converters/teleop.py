@@ -11,7 +11,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from gym_grasp.obs_spec import OBS_SIZES, dimension_names, split_robot_object
+from gym_grasp.obs_spec import ACTION_DIM, OBS_SIZES, dimension_names, split_robot_object
 from lerobot_histcql.converters import teleop_layout as layout
 from lerobot_histcql.converters.errors import ConversionError
 from lerobot_histcql.converters.source import Recipe, SourceData, read_source
@@ -48,7 +48,7 @@ def read_teleop(path: Path | str, obs_types: list[str] | None = None, reward: st
             is_success=layout.is_success,
             component_names=dimension_names,
             action_names=ACTION_NAMES,
-            known_sizes={layout.ACTIONS: layout.ACTION_DIM, **known},
+            known_sizes={layout.ACTIONS: ACTION_DIM, **known},
             action_key=layout.ACTIONS,
             done_key=layout.DONES,
         )

@@ -37,7 +37,6 @@ DENSE_REWARDS = "dense_rewards"
 DONES = "dones"
 NEXT_OBS = "next_obs"
 
-ACTION_DIM = 11
 DEFAULT_FPS = 30  # gym-grasp's control rate (the recorders also store it as env_args' fps)
 SUCCESS_REWARD = 0.0  # sparse reward of a transition into a success state
 FAILURE_REWARD = -1.0  # sparse reward of every other transition

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import h5py
 import numpy as np
-from gym_grasp.obs_spec import OBS_SIZES, ROBOT_OBS_TYPES
+from gym_grasp.obs_spec import ACTION_DIM, OBS_SIZES, ROBOT_OBS_TYPES
 from lerobot_histcql.converters import teleop_layout
 
 ROBOMIMIC_LOW_DIM = {
@@ -100,7 +100,7 @@ def write_teleop_hdf5(
         env_args[teleop_layout.DEFAULT_OBS_TYPES_ARG] = default_obs_types
     demos = []
     for i, length in enumerate(lengths):
-        actions = rng.uniform(-1, 1, size=(length, teleop_layout.ACTION_DIM))
+        actions = rng.uniform(-1, 1, size=(length, ACTION_DIM))
         succeeds = not (truncated_last and i == len(lengths) - 1)
         sparse = np.full(length, teleop_layout.FAILURE_REWARD)
         dones = np.zeros(length, dtype=bool)
