@@ -1,4 +1,4 @@
-"""Shared bits of the benchmarks: quiet-machine check, medians, a plain table, and the project's CLIs."""
+"""Shared bits of the benchmarks: other-load measurement, timers, medians, a plain table, the project's CLIs."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import statistics
 import subprocess
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 
 import psutil
@@ -16,10 +16,14 @@ import psutil
 BIN = Path(sys.executable).parent
 
 
+def _our_pids() -> set[int]:
+    # Our own worker processes (a DataLoader's) are part of the measurement, not other load.
+    return {os.getpid()} | {c.pid for c in psutil.Process().children(recursive=True)}
+
+
 def other_cpu_percent(interval: float = 0.5) -> float:
     """CPU use of every process but this one and its children during `interval`, in percent of one core."""
-    # Our own worker processes (a DataLoader's) are part of the measurement, not other load.
-    ours = {os.getpid()} | {c.pid for c in psutil.Process().children(recursive=True)}
+    ours = _our_pids()
     procs = [p for p in psutil.process_iter() if p.pid not in ours]
     for p in procs:
         with contextlib.suppress(psutil.Error):
@@ -30,6 +34,35 @@ def other_cpu_percent(interval: float = 0.5) -> float:
         with contextlib.suppress(psutil.Error):
             total += p.cpu_percent(None)
     return total
+
+
+def other_cpu_times() -> dict[int, float]:
+    """CPU seconds so far of every process that is not this one or one of its children."""
+    ours = _our_pids()
+    times = {}
+    for p in psutil.process_iter():
+        if p.pid in ours:
+            continue
+        with contextlib.suppress(psutil.Error):
+            t = p.cpu_times()
+            times[p.pid] = t.user + t.system
+    return times
+
+
+@contextlib.contextmanager
+def timed_block(result: dict) -> Iterator[None]:
+    """Wall time of the block (`result["wall_s"]`) and the other processes' CPU use during it
+    (`result["other_cpu_pct"]`, percent of one core).
+
+    Processes that ended during the block are missed; those that started count with all their time.
+    """
+    c0, t0 = other_cpu_times(), time.perf_counter()
+    yield
+    wall = time.perf_counter() - t0
+    c1 = other_cpu_times()
+    used = sum(t - c0.get(pid, 0.0) for pid, t in c1.items())
+    result["wall_s"] = wall
+    result["other_cpu_pct"] = 100.0 * used / wall
 
 
 def timed(fn: Callable[[], object], repeats: int) -> tuple[list[float], float]:

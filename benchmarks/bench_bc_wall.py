@@ -20,8 +20,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import BIN, make_demo_dataset, run_cli  # noqa: E402
-from bench_cql import timed_block  # noqa: E402
+from _common import BIN, make_demo_dataset, run_cli, timed_block  # noqa: E402
 
 REPO = "bench/open_drawer_machine"
 

@@ -1,12 +1,16 @@
 """`lerobot-histcql-train` end to end: machine demos -> converter -> fast trainer (validation split, env
-evaluation on OpenDrawer, best checkpoint, log and learning curve) -> `lerobot-eval` on its checkpoint;
-`--resume=true`; the in-process pieces (validation loss, no per-step metrics sync)."""
+evaluations on their own seeds with videos, best checkpoint, log, summary and learning curve) ->
+`lerobot-eval` on its checkpoints; `--resume=true`, also after a SIGKILL during a save; the stop on
+non-finite losses; processors equal to `lerobot-train`'s; the model card; the in-process pieces."""
 
 from __future__ import annotations
 
 import json
+import os
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -75,9 +79,10 @@ def _fast(
     )
 
 
-@pytest.mark.slow
-def test_fast_trainer_end_to_end(machine_dataset, tmp_path):
-    out = tmp_path / "run"
+@pytest.fixture(scope="module")
+def trained_run(machine_dataset, tmp_path_factory) -> Path:
+    """A cql_ext run with a held-out split and two env evaluations; its output folder."""
+    out = tmp_path_factory.mktemp("fast_run") / "run"
     _fast(
         machine_dataset,
         out,
@@ -90,6 +95,12 @@ def test_fast_trainer_end_to_end(machine_dataset, tmp_path):
         "--dataset.eval_split=0.25",
         "--eval_steps=20",
     )
+    return out
+
+
+@pytest.mark.slow
+def test_fast_trainer_end_to_end(trained_run, tmp_path):
+    out = trained_run
     # lerobot-train's checkpoint layout.
     for step in ("000020", "000040", "last", "best"):
         pm = out / "checkpoints" / step / "pretrained_model"
@@ -121,21 +132,45 @@ def test_fast_trainer_end_to_end(machine_dataset, tmp_path):
     assert best["value"] == min(r["val/loss"] for r in val)
     assert best["step"] == min(val, key=lambda r: r["val/loss"])["step"]
     assert (out / "learning_curve.png").stat().st_size > 10_000
+    # Checkpoints are published by rename: no staging folder is left, `best` and `last` are symlinks.
+    assert not list((out / "checkpoints").glob(".*"))
+    assert os.readlink(out / "checkpoints" / "last") == "000040"
+    assert os.readlink(out / "checkpoints" / "best") == f"best_{best['step']:06d}"
+    assert len(list((out / "checkpoints").glob("best_*"))) == 1
 
-    # lerobot-eval loads the fast trainer's checkpoint with no extra flags.
-    ev_out = tmp_path / "eval"
-    run_cli(
-        [
-            str(BIN / "lerobot-eval"),
-            f"--policy.path={out / 'checkpoints' / 'best' / 'pretrained_model'}",
-            "--policy.device=cpu",
-            f"--output_dir={ev_out}",
-            *ENV,
-        ],
-        tmp_path,
-    )
-    info = json.loads((ev_out / "eval_info.json").read_text())
-    assert 0.0 <= info["overall"]["pc_success"] <= 100.0 and info["overall"]["n_episodes"] == 2
+    # Each evaluation on its own seeds (seed 1000 * 10_000 + k * n_episodes), with one video.
+    summary = json.loads((out / "summary.json").read_text())
+    assert {"final", "best", "max_success_rate", "learning_curve", "evaluations"} <= set(summary)
+    assert [(e["step"], e["n_episodes"], e["start_seed"]) for e in summary["evaluations"]] == [
+        (20, 2, 10_000_000),
+        (40, 2, 10_000_002),
+    ]
+    assert [e["success_rate"] for e in summary["evaluations"]] == [r["eval/success_rate"] for r in evals]
+    assert [r["eval/start_seed"] for r in evals] == [10_000_000, 10_000_002]
+    assert summary["max_success_rate"] == evals[-1]["eval/max_success_rate"]
+    assert summary["best"] == best
+    for e in summary["evaluations"]:
+        video = out / e["video"]
+        assert video.suffix == ".mp4" and video.stat().st_size > 1_000, video
+        assert f"videos_step_{e['step']:06d}" in e["video"]
+
+    # lerobot-eval loads the fast trainer's best and last checkpoints with no extra flags.
+    for name in ("best", "last"):
+        ev_out = tmp_path / f"eval_{name}"
+        run_cli(
+            [
+                str(BIN / "lerobot-eval"),
+                f"--policy.path={out / 'checkpoints' / name / 'pretrained_model'}",
+                "--policy.device=cpu",
+                f"--output_dir={ev_out}",
+                *ENV,
+                "--eval.n_episodes=1",
+                "--eval.batch_size=1",
+            ],
+            tmp_path,
+        )
+        info = json.loads((ev_out / "eval_info.json").read_text())
+        assert 0.0 <= info["overall"]["pc_success"] <= 100.0 and info["overall"]["n_episodes"] == 1
 
     # The same checkpoint on an env composed differently fails clearly, naming the first differing
     # dimension: handlePos instead of drawerOpening (another size), and the robot types swapped (same size).
@@ -187,7 +222,7 @@ def test_validation_loss_is_deterministic_and_leaves_training_rng(tmp_path):
 
     from lerobot_histcql.data.in_memory import InMemoryWindowDataset
     from lerobot_histcql.policies.cql.configuration_cql import CQLConfig
-    from lerobot_histcql.training.fast_train import validation_loss
+    from lerobot_histcql.training.evaluation import validation_loss
 
     ds = make_synthetic_dataset(tmp_path / "ds", repo_id="test/val")
     cfg = CQLConfig(device="cpu", actor_layer_dims=(8,), critic_layer_dims=(8,))
@@ -230,12 +265,16 @@ def test_env_with_another_composition_fails_naming_the_dimension(machine_dataset
 
 
 def test_fast_trainer_logs_to_wandb_when_asked(machine_dataset, tmp_path):
-    """`--wandb.enable=true` (offline here): the run's metrics reach wandb's own run log."""
+    """`--wandb.enable=true` (offline here): the run's metrics and its evaluation's video reach wandb's run."""
     out = tmp_path / "wandb_run"
     _fast(
         machine_dataset,
         out,
         *TINY_CQL_EXT,
+        *ENV,
+        "--eval.n_episodes=1",
+        "--eval.batch_size=1",
+        "--env_eval_freq=4",
         "--steps=4",
         "--log_freq=2",
         "--save_freq=4",
@@ -247,4 +286,235 @@ def test_fast_trainer_logs_to_wandb_when_asked(machine_dataset, tmp_path):
     )
     logs = list(out.glob("wandb/offline-run-*/run-*.wandb"))
     assert len(logs) == 1, f"no offline wandb run under {out}: {sorted(p.name for p in out.rglob('*'))[:20]}"
-    assert b"train/td_loss" in logs[0].read_bytes()
+    run_log = logs[0].read_bytes()
+    assert b"train/td_loss" in run_log and b"eval/success_rate" in run_log
+    assert b"eval/video" in run_log and list(logs[0].parent.glob("files/media/videos/eval/video_*.mp4"))
+
+
+def test_each_evaluation_has_its_own_seeds():
+    from lerobot_histcql.training.evaluation import evaluation_start_seed
+
+    starts = [evaluation_start_seed(1000, k, 20) for k in range(3)]
+    assert starts == [10_000_000, 10_000_020, 10_000_040]
+    assert evaluation_start_seed(None, 1, 5) == 5
+    assert evaluation_start_seed(99_999, 0, 20) + 20 <= 10**9  # below the final re-evaluation's seeds
+    with pytest.raises(ValueError, match="range kept for final re-evaluations"):
+        evaluation_start_seed(100_000, 0, 20)
+
+
+BC_TINY = ["--policy.type=bc", "--policy.actor_layer_dims=[32]", "--batch_size=16"]
+
+
+@pytest.mark.slow
+def test_kill_during_a_save_leaves_last_loadable_and_resume_continues(machine_dataset, tmp_path):
+    """SIGKILL of the real trainer inside the save of step 10: `last` still names step 5, complete."""
+    from lerobot.configs.train import TrainPipelineConfig
+    from lerobot.policies.factory import get_policy_class
+
+    import lerobot_policy_histcql  # noqa: F401  (registers the policy types, as LeRobot's plugin loader does)
+    from lerobot_histcql.training.checkpoints import PAUSE_IN_SAVE_ENV, PAUSED_MARKER
+
+    out = tmp_path / "run"
+    args = [
+        str(BIN / "lerobot-histcql-train"),
+        f"--dataset.repo_id={REPO}",
+        f"--dataset.root={machine_dataset}",
+        "--policy.device=cpu",
+        f"--output_dir={out}",
+        *BC_TINY,
+        "--steps=15",
+        "--save_freq=5",
+        "--log_freq=5",
+    ]
+    proc = subprocess.Popen(
+        args, cwd=tmp_path, env={**cli_env(), PAUSE_IN_SAVE_ENV: "10"}, stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    checkpoints = out / "checkpoints"
+    deadline = time.monotonic() + 240
+    while not list(checkpoints.glob(f".staging-000010-*/{PAUSED_MARKER}")):
+        assert proc.poll() is None, (
+            f"the trainer ended before pausing in its save: {proc.stderr.read()[-3000:]}"
+        )
+        assert time.monotonic() < deadline, "the trainer never reached the save of step 10"
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=60)
+    proc.stderr.close()
+    assert proc.returncode == -signal.SIGKILL
+
+    # The half-published step 10 is invisible; `last` is the complete step 5, loadable as is.
+    assert not (checkpoints / "000010").exists()
+    assert os.readlink(checkpoints / "last") == "000005"
+    last = checkpoints / "last"
+    assert json.loads((last / "training_state" / "training_step.json").read_text())["step"] == 5
+    policy = get_policy_class("bc").from_pretrained(last / "pretrained_model")
+    assert policy.config.actor_layer_dims == (32,)
+    assert TrainPipelineConfig.from_pretrained(last / "pretrained_model").batch_size == 16
+
+    run_cli(
+        [str(BIN / "lerobot-histcql-train"), f"--config_path={last / 'pretrained_model' / 'train_config.json'}",
+         "--resume=true"],
+        tmp_path,
+    )  # fmt: skip
+    assert not list(checkpoints.glob(".*"))  # the stale staging folder is gone
+    assert os.readlink(checkpoints / "last") == "000015"
+    assert json.loads((last / "training_state" / "training_step.json").read_text())["step"] == 15
+    steps = [json.loads(line)["step"] for line in (out / "metrics.jsonl").read_text().splitlines()]
+    assert steps == [5, 10, 15]  # killed before logging step 10; resumed at 5
+
+
+@pytest.mark.slow
+def test_non_finite_loss_stops_naming_the_step_and_term(machine_dataset, tmp_path):
+    """Adam with lr 1e30: the parameters reach ~1e30 after step 1, the loss overflows at step 2."""
+    out = tmp_path / "run"
+    args = [
+        str(BIN / "lerobot-histcql-train"),
+        f"--dataset.repo_id={REPO}",
+        f"--dataset.root={machine_dataset}",
+        "--policy.device=cpu",
+        f"--output_dir={out}",
+        *BC_TINY,
+        "--policy.lr=1e30",
+        "--steps=10",
+        "--save_freq=1",
+        "--log_freq=5",
+    ]
+    proc = subprocess.run(args, cwd=tmp_path, env=cli_env(), capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 1
+    last_line = proc.stderr.strip().splitlines()[-1]
+    assert last_line.startswith("lerobot-histcql-train: error: training diverged at step 2: non-finite loss")
+    assert "'loss' (from step 2)" in last_line and "'bc_loss' (from step 2)" in last_line
+    assert "the last good checkpoint is" in last_line and "(step 1)" in last_line
+    # No checkpoint of the diverged policy; the last good one loads.
+    checkpoints = out / "checkpoints"
+    assert sorted(p.name for p in checkpoints.iterdir()) == ["000001", "last"]
+    from lerobot.policies.factory import get_policy_class
+
+    import lerobot_policy_histcql  # noqa: F401
+
+    policy = get_policy_class("bc").from_pretrained(checkpoints / "last" / "pretrained_model")
+    assert all(torch.isfinite(p).all() for p in policy.parameters())
+
+
+def test_window_metrics_name_the_first_non_finite_step_and_parameter():
+    from lerobot_histcql.training.metrics import (
+        NonFiniteTrainingError,
+        WindowMetrics,
+        raise_if_parameters_non_finite,
+    )
+
+    metrics = WindowMetrics(torch.device("cpu"))
+    for step, td in [(1, 1.0), (2, 3.0), (3, float("inf")), (4, float("nan"))]:
+        metrics.add(step, torch.tensor(td + 1.0), {"td_loss": torch.tensor(td), "alpha": torch.tensor(0.5)})
+    with pytest.raises(
+        NonFiniteTrainingError, match=r"at step 3: .*'loss' \(from step 3\), 'td_loss' \(from step 3\); hint"
+    ):
+        metrics.raise_if_non_finite("hint")
+
+    finite = WindowMetrics(torch.device("cpu"))
+    for step in (1, 2):
+        finite.add(step, torch.tensor(float(step)), {"td_loss": torch.tensor(2.0 * step)})
+    finite.raise_if_non_finite("hint")
+    assert finite.read() == {"loss": 1.5, "td_loss": 3.0} and finite.count == 0
+
+    net = torch.nn.Sequential(torch.nn.Linear(2, 2), torch.nn.Linear(2, 1))
+    raise_if_parameters_non_finite(net, 7, "hint")
+    with torch.no_grad():
+        net[1].bias[0] = float("nan")
+    with pytest.raises(NonFiniteTrainingError, match=r"by step 7: parameter '1.bias' is non-finite; hint"):
+        raise_if_parameters_non_finite(net, 7, "hint")
+
+
+def test_batch_size_default_is_a_config_field(tmp_path):
+    """256 without `--batch_size`, from Python and from the CLI parser alike; the saved config is LeRobot's."""
+    import draccus
+    from lerobot.configs.default import DatasetConfig
+    from lerobot.configs.train import TrainPipelineConfig
+
+    from lerobot_histcql.training.config import DEFAULT_BATCH_SIZE, FastTrainConfig
+
+    assert FastTrainConfig(dataset=DatasetConfig(repo_id="x/y")).batch_size == DEFAULT_BATCH_SIZE == 256
+    parsed = draccus.parse(FastTrainConfig, args=["--dataset.repo_id=x/y"])
+    assert parsed.batch_size == 256
+    assert draccus.parse(FastTrainConfig, args=["--dataset.repo_id=x/y", "--batch_size=16"]).batch_size == 16
+    # A train_config.json of the fast trainer reads back as lerobot-train's config, with its batch size.
+    parsed.save_pretrained(tmp_path)
+    assert TrainPipelineConfig.from_pretrained(tmp_path).batch_size == 256
+
+
+def _processor_files(pretrained: Path) -> dict[str, object]:
+    from safetensors.torch import load_file
+
+    files: dict[str, object] = {}
+    for path in sorted(pretrained.glob("policy_*processor*")):
+        files[path.name] = load_file(path) if path.suffix == ".safetensors" else json.loads(path.read_text())
+    return files
+
+
+def _assert_same_processors(a: Path, b: Path) -> None:
+    fa, fb = _processor_files(a), _processor_files(b)
+    assert sorted(fa) == sorted(fb) and fa
+    for name, content in fa.items():
+        if name.endswith(".safetensors"):
+            assert content.keys() == fb[name].keys(), name
+            assert all(torch.equal(content[k], fb[name][k]) for k in content), name
+        else:
+            assert content == fb[name], name
+
+
+@pytest.mark.slow
+def test_processors_equal_lerobot_train(machine_dataset, tmp_path):
+    """The same processors as `lerobot-train` builds, from scratch and when fine-tuning a checkpoint."""
+    common = [f"--dataset.repo_id={REPO}", f"--dataset.root={machine_dataset}", "--policy.device=cpu",
+              "--steps=1", "--save_freq=1", "--batch_size=4"]  # fmt: skip
+    lerobot_train = [str(BIN / "lerobot-train"), "--num_workers=0"]
+    fresh = ["--policy.type=bc", "--policy.actor_layer_dims=[8]"]
+    run_cli([*lerobot_train, *common, *fresh, f"--output_dir={tmp_path / 'lr'}"], tmp_path)
+    _fast(machine_dataset, tmp_path / "fast", *common[3:], *fresh)
+    last = "checkpoints/last/pretrained_model"
+    _assert_same_processors(tmp_path / "lr" / last, tmp_path / "fast" / last)
+
+    finetune = [f"--policy.path={tmp_path / 'lr' / last}"]
+    run_cli([*lerobot_train, *common, *finetune, f"--output_dir={tmp_path / 'lr_ft'}"], tmp_path)
+    _fast(machine_dataset, tmp_path / "fast_ft", *common[3:], *finetune)
+    _assert_same_processors(tmp_path / "lr_ft" / last, tmp_path / "fast_ft" / last)
+
+
+@pytest.mark.slow
+def test_model_card_says_what_was_trained_on_what_with_the_success_figures(trained_run, monkeypatch):
+    """The card `--policy.push_to_hub=true` uploads, built offline from the trained run's checkpoint."""
+    from huggingface_hub import ModelCard
+    from lerobot.configs.train import TrainPipelineConfig
+    from lerobot.datasets.lerobot_dataset import LeRobotDatasetMetadata
+    from lerobot.policies.factory import get_policy_class
+
+    import lerobot_policy_histcql  # noqa: F401  (the policy types and the grasp env type)
+    from lerobot_histcql.model_card import HistcqlModelCardMixin
+
+    pretrained = trained_run / "checkpoints" / "last" / "pretrained_model"
+    cfg = TrainPipelineConfig.from_pretrained(pretrained)
+    policy = get_policy_class("cql_ext").from_pretrained(pretrained)
+    meta = LeRobotDatasetMetadata(REPO, root=cfg.dataset.root)
+    summary = json.loads((trained_run / "summary.json").read_text())
+    # LeRobot's card validates its YAML with an HTTP call to the Hub: the one part that needs the network.
+    monkeypatch.setattr(ModelCard, "validate", lambda self, repo_type=None: None)
+    card = HistcqlModelCardMixin.generate_model_card(
+        policy, cfg.dataset.repo_id, "cql_ext", None, None, cfg=cfg, dataset_meta=meta
+    )
+    text = str(card)
+    assert card.data.library_name == "lerobot" and "cql_ext" in card.data.tags  # LeRobot's metadata
+    assert "## Training run" in text and "| policy type | `cql_ext` |" in text
+    assert (
+        f"| dataset | `{REPO}`: {meta.total_episodes} episodes, {meta.total_frames} frames at 30 fps |"
+        in text
+    )
+    assert "`observation.state` (12: handPose.x," in text and "`observation.environment_state` (1" in text
+    assert "| environment | `grasp` task `OpenDrawer-v0`" in text
+    assert "| training | 40 steps, batch 256, seed 1000 |" in text
+    evaluations = summary["evaluations"]
+    assert f"Maximum success rate over 2 evaluations: **{summary['max_success_rate']:.2f}**" in text
+    for e in evaluations:
+        assert f"| {e['step']} | {e['success_rate']:.2f} | 2 | {e['start_seed']} |" in text
+    assert f"Final evaluation (step 40): {evaluations[-1]['success_rate']:.2f} over 2 episodes." in text
+    assert f"Best checkpoint: step {summary['best']['step']}, by `val/loss`" in text
