@@ -30,7 +30,6 @@ reads torch from .venv through a .pth file and gets the two libraries without th
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
 import os
 import statistics
@@ -39,42 +38,15 @@ import sys
 import time
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import timed_block  # noqa: E402
+
 OBS, ACT, BATCH, HIDDEN, N, ENSEMBLE = 30, 11, 256, (256, 512, 256), 10, 2
 # Whether each implementation, as its users run it, keeps freed CPU memory (see lerobot_histcql.cpu_memory).
 MALLOC_AS_SHIPPED = {"ours": "retain", "robomimic": "default", "d3rlpy": "default"}
 
 
 # ---- measurement helpers ---------------------------------------------------------------------------
-
-
-def _other_cpu_times() -> dict[int, float]:
-    """CPU seconds so far of every process that is not this one or one of its children."""
-    import psutil
-
-    me = {os.getpid(), *(c.pid for c in psutil.Process().children(recursive=True))}
-    times = {}
-    for p in psutil.process_iter():
-        if p.pid in me:
-            continue
-        with contextlib.suppress(psutil.Error):
-            t = p.cpu_times()
-            times[p.pid] = t.user + t.system
-    return times
-
-
-@contextlib.contextmanager
-def timed_block(result: dict):
-    """Wall time of the block and the other processes' CPU use during it (percent of one core).
-
-    Processes that ended during the block are missed; those that started count with all their time.
-    """
-    c0, t0 = _other_cpu_times(), time.perf_counter()
-    yield
-    wall = time.perf_counter() - t0
-    c1 = _other_cpu_times()
-    used = sum(t - c0.get(pid, 0.0) for pid, t in c1.items())
-    result["wall_s"] = wall
-    result["other_cpu_pct"] = 100.0 * used / wall
 
 
 def mlp_flops(rows: int, dims: list[int], passes: float) -> float:

@@ -3,7 +3,9 @@ without rewards (LeRobot's own writer, as on the Hub) and datasets with images."
 
 from __future__ import annotations
 
+import json
 import logging
+import subprocess
 
 import pytest
 import torch
@@ -201,3 +203,49 @@ def test_images_are_ignored_with_one_line(policy_type, with_image, caplog):
     pre, _ = make_pre_post_processors(cfg, dataset_stats=with_image.meta.stats)
     loss, _ = policy.forward(_batch(cfg, with_image, pre))
     assert torch.isfinite(loss)
+
+
+# ---- the fast trainer on a LeRobot-written dataset without rewards ---------------------------------------
+
+
+def _train(without_rewards, out, *flags):
+    from helpers import cli_env, console_script
+
+    cmd = [
+        console_script("lerobot-histcql-train"),
+        "--dataset.repo_id=test/norewards",
+        f"--dataset.root={without_rewards.root}",
+        "--policy.type=cql",
+        "--policy.device=cpu",
+        "--policy.actor_layer_dims=[16,16]",
+        "--policy.critic_layer_dims=[16,16]",
+        "--steps=4",
+        "--log_freq=2",
+        "--batch_size=8",
+        f"--output_dir={out}",
+        *flags,
+    ]
+    return subprocess.run(cmd, env=cli_env(), capture_output=True, text=True, timeout=300)
+
+
+def test_fast_trainer_names_the_missing_rewards_in_one_line(without_rewards, tmp_path):
+    proc = _train(without_rewards, tmp_path / "run")
+    assert proc.returncode == 1
+    last = proc.stderr.strip().splitlines()[-1]
+    assert last.startswith(
+        "lerobot-histcql-train: error: cql cannot train on this dataset: it has no 'next.reward'"
+    )
+    assert "Traceback" not in proc.stderr
+
+
+def test_fast_trainer_learns_from_episode_ends_and_logs_critic_diagnostics(without_rewards, tmp_path):
+    proc = _train(without_rewards, tmp_path / "run", "--policy.reward_source=episode_end")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    records = [json.loads(line) for line in (tmp_path / "run" / "metrics.jsonl").read_text().splitlines()]
+    diag = [r for r in records if "diag/q_data" in r]
+    assert [r["step"] for r in diag] == [2, 4]
+    # Episodes of 9, 6 and 7 frames, r = -1 but 0 on the last: the mean Monte-Carlo return of a fixed
+    # sample of all 22 frames is that of every frame.
+    lengths, gamma = (9, 6, 7), 0.99
+    returns = [-sum(gamma**k for k in range(n - 1 - t)) for n in lengths for t in range(n)]
+    assert diag[0]["diag/mc_return"] == pytest.approx(sum(returns) / len(returns), rel=1e-5)

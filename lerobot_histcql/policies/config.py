@@ -26,6 +26,10 @@ from lerobot_histcql.feature_names import (
 LOW_DIM_TYPES = (FeatureType.STATE, FeatureType.ENV)
 
 
+class DatasetFeatureError(ValueError):
+    """The dataset lacks a feature the policy type cannot train without (the message says what to do)."""
+
+
 @dataclass
 class HistcqlConfig(PreTrainedConfig):
     """Base of this package's policy configs.
@@ -74,7 +78,7 @@ class HistcqlConfig(PreTrainedConfig):
         this policy type needs, and keep the dimension names."""
         missing = {key: why for key, why in self.required_dataset_features().items() if key not in features}
         if missing:
-            raise ValueError(
+            raise DatasetFeatureError(
                 f"{self.type} cannot train on this dataset: it has no "
                 + "; no ".join(f"'{key}' ({why})" for key, why in missing.items())
                 + f". The dataset has: {', '.join(features)}."

@@ -39,6 +39,8 @@ from lerobot.utils.utils import init_logging
 from tqdm import tqdm
 
 from lerobot_histcql.data.in_memory import InMemoryWindowDataset
+from lerobot_histcql.diagnostics import CriticDiagnostics
+from lerobot_histcql.policies.config import DatasetFeatureError
 from lerobot_histcql.training.checkpoints import (
     BestTracker,
     CheckpointWriter,
@@ -108,6 +110,7 @@ class FastTrainer:
             cfg, self.policy, self.dataset_meta, self.device
         )
         self.optimizer, self.scheduler = make_optimizer_and_scheduler(cfg, self.policy)
+        self.diagnostics = CriticDiagnostics.for_policy(self.policy, self.train_data)
         self.grad_clip = float(getattr(cfg.optimizer, "grad_clip_norm", 0.0) or 0.0)
 
     def _start_or_resume(self) -> None:
@@ -232,6 +235,8 @@ class FastTrainer:
         self._raise_if_diverged(self.step)
         record = {f"train/{k}": v for k, v in self.metrics.read().items()}
         record["train/updates_per_s"] = count / max(updates_s, 1e-9)
+        if self.diagnostics is not None:
+            record |= self.diagnostics(self.policy, self.preprocessor)
         return record
 
     def _validate(self) -> dict:
@@ -343,7 +348,7 @@ def main() -> None:
     register_third_party_plugins()
     try:
         _cli()
-    except NonFiniteTrainingError as e:
+    except (NonFiniteTrainingError, DatasetFeatureError) as e:
         sys.exit(f"lerobot-histcql-train: error: {e}")
 
 

@@ -9,6 +9,7 @@ from lerobot.policies.pretrained import PreTrainedPolicy
 from lerobot.utils.constants import ACTION
 from torch import Tensor
 
+from lerobot_histcql.model_card import HistcqlModelCardMixin
 from lerobot_histcql.networks import ActionHead, mlp, mlp_out_dim
 from lerobot_histcql.policies.batch import (
     concat_observations,
@@ -18,7 +19,7 @@ from lerobot_histcql.policies.batch import (
 from lerobot_histcql.policies.bc.configuration_bc import BCConfig
 
 
-class BCPolicy(PreTrainedPolicy):
+class BCPolicy(HistcqlModelCardMixin, PreTrainedPolicy):
     config_class = BCConfig
     name = "bc"
 

@@ -9,6 +9,7 @@ from lerobot.policies.pretrained import PreTrainedPolicy
 from lerobot.utils.constants import ACTION
 from torch import Tensor
 
+from lerobot_histcql.model_card import HistcqlModelCardMixin
 from lerobot_histcql.networks import ActionHead, RNNEncoder, mlp, mlp_out_dim
 from lerobot_histcql.policies.batch import (
     batch_window,
@@ -19,7 +20,7 @@ from lerobot_histcql.policies.batch import (
 from lerobot_histcql.policies.bc_rnn.configuration_bc_rnn import BCRNNConfig
 
 
-class BCRNNPolicy(PreTrainedPolicy):
+class BCRNNPolicy(HistcqlModelCardMixin, PreTrainedPolicy):
     config_class = BCRNNConfig
     name = "bc_rnn"
 

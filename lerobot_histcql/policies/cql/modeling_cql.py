@@ -16,6 +16,7 @@ from torch import Tensor, nn
 
 from lerobot_histcql.cpu_memory import retain_freed_cpu_memory
 from lerobot_histcql.cql_objective import CQLAgent, CQLBatch
+from lerobot_histcql.model_card import HistcqlModelCardMixin
 from lerobot_histcql.networks import IdentityEncoder
 from lerobot_histcql.policies.batch import (
     batch_scalar,
@@ -25,7 +26,7 @@ from lerobot_histcql.policies.batch import (
 from lerobot_histcql.policies.cql.configuration_cql import CQLConfig
 
 
-class CQLPolicy(PreTrainedPolicy):
+class CQLPolicy(HistcqlModelCardMixin, PreTrainedPolicy):
     config_class = CQLConfig
     name = "cql"
 
