@@ -1,6 +1,7 @@
 """Control steps per second of each gym-grasp task: one env, and a vector of 4 (sync and async).
 
     python benchmarks/bench_env_speed.py [--steps 600] [--tasks OpenDrawer-v0 ...]
+    python benchmarks/bench_env_speed.py --robomimic [Lift Can ...] [--steps 200] [--rounds 5]
 
 Random actions (seeded), no rendering. The real-time factor is simulated time over wall time
 (one control step is 1/30 s). Goals (issue 3): >= 1000 steps/s on one core for every task but
@@ -11,9 +12,11 @@ lower the numbers. The last line prints the ratio of the slowest task's rate to 
 from __future__ import annotations
 
 import argparse
+import statistics
 import time
 
 import gym_grasp
+import gym_robomimic  # noqa: F401  (registers gym_robomimic/<Task>; robosuite loads with an env)
 import gymnasium as gym
 import numpy as np
 from gym_grasp.base import CONTROL_DT
@@ -48,12 +51,88 @@ def vector_rate(task: str, steps: int, n: int, asynchronous: bool) -> float:
     return rate
 
 
+# ---------------------------------------------------------------- robomimic tasks (robosuite)
+# `--robomimic [TASK ...]`: control steps/s of `gym_robomimic` (as LeRobot builds it, with gymnasium's
+# wrappers) next to robosuite's own `env.step` loop on the same simulation, seeded random actions, no
+# rendering. The two loops alternate in short rounds from the same scene and each is timed in this
+# process's CPU time, so other processes on the machine tilt the ratio less; the cost is the median over
+# rounds of (robosuite rate / our rate - 1), wall-clock steps/s are printed beside it, and the wrapper's
+# own work per step (composing the vectors, the success check) is timed alone. Goal (issue 9): the
+# wrapper costs <= 10% over robosuite.
+ROBOMIMIC_GOAL = 0.10
+
+
+def robomimic_rates(task: str, steps: int, rounds: int) -> dict[str, dict[str, float]]:
+    """Median steps per CPU second and per wall second of robosuite's `env.step` and of our env."""
+    env = gym.make(f"gym_robomimic/{task}", disable_env_checker=True)
+    robosuite_env = env.unwrapped.env
+    actions = np.random.default_rng(0).uniform(-1, 1, (steps, *env.action_space.shape))
+    loops = {"robosuite": robosuite_env.step, "ours": env.step}
+    samples: dict[str, dict[str, list[float]]] = {name: {"cpu": [], "wall": []} for name in loops}
+    for r in range(rounds):
+        for name, step in loops.items():
+            env.reset(seed=r)  # both loops start from the same scene
+            cpu, wall = time.process_time(), time.perf_counter()
+            for action in actions:
+                step(action)
+            samples[name]["cpu"].append(steps / (time.process_time() - cpu))
+            samples[name]["wall"].append(steps / (time.perf_counter() - wall))
+    # what the wrapper adds to robosuite's step, timed alone: composing the vectors, the success check
+    ours = env.unwrapped
+    observed = robosuite_env._get_observations()
+    cpu = time.process_time()
+    for _ in range(1000):
+        ours._compose(observed)
+        ours._success()
+    added_us = (time.process_time() - cpu) * 1e3
+    env.close()
+    rates = {name: {k: statistics.median(v) for k, v in s.items()} for name, s in samples.items()}
+    # the cost from the rounds' pairs (both loops back to back), which drifting load affects least
+    pairs = zip(samples["robosuite"]["cpu"], samples["ours"]["cpu"], strict=True)
+    rates["added"] = {"us": added_us, "cost": statistics.median(base / ours - 1.0 for base, ours in pairs)}
+    return rates
+
+
+def robomimic_main(tasks: list[str], steps: int, rounds: int) -> int:
+    header = (
+        f"{'robomimic task':<16}{'robosuite':>11}{'ours':>9}{'cost':>8}"
+        f"{'robosuite wall':>16}{'ours wall':>11}{'added us':>10}"
+    )
+    print("steps per CPU second (medians of rounds); wall-clock steps/s; the wrapper's own work per step")
+    print(header)
+    print("-" * len(header))
+    costs = []
+    for task in tasks:
+        rates = robomimic_rates(task, steps, rounds)
+        base, ours = rates["robosuite"], rates["ours"]
+        costs.append((rates["added"]["cost"], task))
+        print(
+            f"{task:<16}{base['cpu']:>11.1f}{ours['cpu']:>9.1f}{costs[-1][0]:>+8.1%}"
+            f"{base['wall']:>16.1f}{ours['wall']:>11.1f}{rates['added']['us']:>10.1f}"
+        )
+    worst, task = max(costs)
+    print(
+        f"largest wrapper cost over robosuite's env.step (goal <= {ROBOMIMIC_GOAL:.0%}): {worst:+.1%} ({task})"
+    )
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--steps", type=int, default=600, help="control steps per measurement")
     p.add_argument("--tasks", nargs="*", default=sorted(gym_grasp.TASKS), choices=sorted(gym_grasp.TASKS))
     p.add_argument("--no-async", action="store_true", help="skip the async vector (subprocesses)")
+    p.add_argument(
+        "--robomimic",
+        nargs="*",
+        default=None,
+        metavar="TASK",
+        help="instead: the robomimic tasks (default Lift Can) against robosuite's own step loop",
+    )
+    p.add_argument("--rounds", type=int, default=5, help="with --robomimic: alternating rounds per task")
     args = p.parse_args(argv)
+    if args.robomimic is not None:
+        return robomimic_main(args.robomimic or ["Lift", "Can"], args.steps, args.rounds)
     header = f"{'task':<16}{'1 env':>10}{'RTF':>8}{'4 sync':>10}{'4 async':>10}{'goal':>8}"
     print(header)
     print("-" * len(header))

@@ -2,7 +2,8 @@
 
 1. Record OpenDrawer demonstrations in MuJoCo with the human-proxy demonstrator
    (`lerobot-histcql-demos`), in the gym-grasp demo layout.
-2. Write a small robomimic-format file (synthetic: robosuite is not needed).
+2. Record a few robosuite Lift demonstrations with the scripted generator
+   (`lerobot-histcql-robomimic-demos`), in robomimic's own HDF5 layout.
 3. Convert both with `lerobot-histcql-convert` into LeRobotDataset v3 datasets.
 4. Load them back with LeRobot, with history windows, and print what a learner sees.
 5. Train CQL-EXT (history 2) on the human-proxy data with the fast trainer, evaluating in the env
@@ -26,9 +27,6 @@ import torch
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
 from lerobot_histcql.data import InMemoryWindowDataset, history_indices
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from hdf5_fixtures import write_robomimic_hdf5  # noqa: E402  (a small synthetic robomimic-layout file)
 
 BIN = Path(sys.executable).parent
 # Small networks, faster learning rates and target updates than the thesis' Table A.1.
@@ -89,8 +87,9 @@ def main() -> None:
     teleop_file = args.out / "open_drawer_human.hdf5"
     run("lerobot-histcql-demos", "--task", "OpenDrawer-v0", "--demonstrator", "human",
         "--num-demos", str(args.num_demos), "--seed", "0", "--out", str(teleop_file))  # fmt: skip
-    robomimic_file = write_robomimic_hdf5(args.out / "lift_low_dim.hdf5", lengths=(60, 45, 52, 70, 38))
-    print(f"wrote a robomimic-format sample file: {robomimic_file}")
+    robomimic_file = args.out / "lift_low_dim.hdf5"
+    run("lerobot-histcql-robomimic-demos", "Lift", "--output", str(robomimic_file), "--num-demos", "5",
+        "--seed", "0")  # fmt: skip
 
     run("lerobot-histcql-convert", "teleop", str(teleop_file), "--repo-id", "demo/open_drawer_human",
         "--root", str(args.out / "open_drawer_human"))  # fmt: skip

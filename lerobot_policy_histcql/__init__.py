@@ -2,9 +2,10 @@
 
 LeRobot's `register_third_party_plugins()` imports every installed distribution whose name starts
 with `lerobot_policy_`, using that name as the module. Importing this module registers everything
-lerobot-histcql adds: the policy types bc, bc_rnn, cql, cql_ext and cql_rnn, and the `grasp` env
-config (`--env.type=grasp`).
+lerobot-histcql adds: the policy types bc, bc_rnn, cql, cql_ext and cql_rnn, and the env
+configs `grasp` and `robomimic` (`--env.type=...`).
 """
 
 import lerobot_histcql.envs.grasp  # noqa: F401
+import lerobot_histcql.envs.robomimic  # noqa: F401  (imports robosuite only when an env is built)
 import lerobot_histcql.policies  # noqa: F401

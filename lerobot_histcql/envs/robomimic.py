@@ -1,0 +1,207 @@
+"""LeRobot env config `robomimic`: `lerobot-eval --env.type=robomimic --env.task=Lift|Can|Square|Transport|ToolHang`.
+
+The env is the data's env: with `--env.dataset_root=DIR` (a dataset written by
+`lerobot-histcql-convert robomimic`, whose `meta/source.json` keeps the file's `env_args` and how each
+state vector is composed) or `--env.dataset_file=FILE.hdf5` (the robomimic file itself), robosuite is
+built from the recorded `env_args` and the observation vectors from the same keys, named dimension by
+dimension as the converter names them. Without either, the task's robomimic defaults are used (Panda,
+OSC_POSE at 20 Hz; `observation.state` from robot0_eef_pos, robot0_eef_quat, robot0_gripper_qpos, plus
+the robot1_* twins on Transport; `observation.environment_state` from `object`).
+
+robosuite is the optional extra `robomimic`: this module does not import it, but building the config
+does, so that `--env.type=robomimic` without the extra stops at once with the command to install it.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from gym_robomimic import TASK_BY_ENV_NAME, TASKS, low_dim_key_sizes, require_robosuite
+from lerobot.configs import FeatureType, PolicyFeature
+from lerobot.envs.configs import EnvConfig
+from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_STATE
+
+from lerobot_histcql.converters.robomimic import (
+    DEFAULT_ENV_STATE_KEYS,
+    DEFAULT_FPS,
+    component_names,
+    default_state_keys,
+)
+
+ARM_ACTION_DIM = 7  # OSC_POSE delta (6) + gripper (1) per robot
+
+
+@dataclass
+class RecordedSource:
+    """What a robomimic file (or its converted dataset) says about the env and the observation vectors."""
+
+    env_args: dict[str, Any]
+    state_keys: list[str] | None  # None: not fixed (a raw file), the converter's defaults apply
+    env_state_keys: list[str] | None
+    key_sizes: dict[str, int]
+
+
+def read_converted_dataset(root: Path) -> RecordedSource:
+    """`meta/source.json` of a dataset converted from a robomimic file."""
+    from lerobot_histcql.converters.writer import SOURCE_INFO_PATH
+
+    path = root / SOURCE_INFO_PATH
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: missing; is {root} a dataset written by lerobot-histcql-convert?")
+    info = json.loads(path.read_text())
+    if info.get("source_format") != "robomimic":
+        raise ValueError(f"{path}: source_format is {info.get('source_format')!r}, not 'robomimic'")
+    composition = info["composition"]
+    parts = {k: composition.get(k, []) for k in ("observation.state", "observation.environment_state")}
+    return RecordedSource(
+        env_args=info.get("env_args") or {},
+        state_keys=[p["key"] for p in parts["observation.state"]],
+        env_state_keys=[p["key"] for p in parts["observation.environment_state"]],
+        key_sizes={p["key"]: int(p["size"]) for ps in parts.values() for p in ps},
+    )
+
+
+def read_robomimic_file(path: Path) -> RecordedSource:
+    """`env_args` and the first demo's low-dim key sizes of a robomimic HDF5 file."""
+    from lerobot_histcql.converters.source import demo_names, open_demo_file
+
+    with open_demo_file(path) as f:
+        first = f["data"][demo_names(f, path)[0]]
+        if "obs" not in first:
+            raise ValueError(f"{path}: demo {first.name} has no 'obs' group")
+        obs = first["obs"]
+        sizes = {k: int(obs[k].shape[1]) if obs[k].ndim > 1 else 1 for k in obs}
+        env_args = json.loads(f["data"].attrs.get("env_args", "{}"))
+    return RecordedSource(env_args=env_args, state_keys=None, env_state_keys=None, key_sizes=sizes)
+
+
+@EnvConfig.register_subclass("robomimic")
+@dataclass
+class RobomimicEnvConfig(EnvConfig):
+    # Lift, Can, Square, Transport or ToolHang; None takes the task from the dataset's env_args (else Lift)
+    task: str | None = None
+    fps: int = DEFAULT_FPS
+    # a dataset converted by `lerobot-histcql-convert robomimic` (reads its meta/source.json) ...
+    dataset_root: str | None = None
+    # ... or the robomimic HDF5 file itself
+    dataset_file: str | None = None
+    # obs keys of observation.state / observation.environment_state; None: the dataset's (or the defaults)
+    state_keys: list[str] | None = None
+    env_state_keys: list[str] | None = None
+    # control steps per episode; None uses robomimic's rollout horizon for the task
+    episode_length: int | None = None
+    render_mode: str = "rgb_array"
+    camera: str = "agentview"
+    visualization_width: int = 256
+    visualization_height: int = 256
+    features: dict[str, PolicyFeature] = field(default_factory=dict)
+    features_map: dict[str, str] = field(
+        default_factory=lambda: {
+            ACTION: ACTION,
+            "agent_pos": OBS_STATE,
+            "environment_state": OBS_ENV_STATE,
+        }
+    )
+
+    def __post_init__(self) -> None:
+        require_robosuite()
+        if self.dataset_root is not None and self.dataset_file is not None:
+            raise ValueError("give either env.dataset_root or env.dataset_file, not both")
+        recorded = None
+        if self.dataset_root is not None:
+            recorded = read_converted_dataset(Path(self.dataset_root))
+        elif self.dataset_file is not None:
+            recorded = read_robomimic_file(Path(self.dataset_file))
+        self._env_args = recorded.env_args if recorded is not None else None
+
+        if recorded is not None and recorded.env_args.get("env_name") is not None:
+            env_name = recorded.env_args["env_name"]
+            if env_name not in TASK_BY_ENV_NAME:
+                raise ValueError(
+                    f"the dataset's env {env_name!r} is none of robomimic's: {sorted(TASK_BY_ENV_NAME)}"
+                )
+            if self.task is not None and self.task != TASK_BY_ENV_NAME[env_name]:
+                raise ValueError(
+                    f"env.task={self.task} but the dataset was recorded in {env_name} "
+                    f"(task {TASK_BY_ENV_NAME[env_name]})"
+                )
+            self.task = TASK_BY_ENV_NAME[env_name]
+        if self.task is None:
+            self.task = "Lift"
+        if self.task not in TASKS:
+            raise ValueError(f"unknown robomimic task {self.task!r}; known: {sorted(TASKS)}")
+
+        sizes = recorded.key_sizes if recorded is not None else low_dim_key_sizes(self.task)
+        # a converted dataset's vectors are fixed (another composition could not match its policies);
+        # a raw file's are not: the converter's defaults, or the keys given
+        fixed_state = recorded.state_keys if recorded is not None else None
+        fixed_env_state = recorded.env_state_keys if recorded is not None else None
+        for name, given, fixed in (
+            ("state_keys", self.state_keys, fixed_state),
+            ("env_state_keys", self.env_state_keys, fixed_env_state),
+        ):
+            if given is not None and fixed is not None and list(given) != fixed:
+                raise ValueError(f"env.{name}={list(given)} but the dataset's vectors are made of {fixed}")
+        if self.state_keys is None:
+            self.state_keys = fixed_state if fixed_state is not None else default_state_keys(list(sizes))
+        if self.env_state_keys is None:
+            self.env_state_keys = (
+                fixed_env_state if fixed_env_state is not None else list(DEFAULT_ENV_STATE_KEYS)
+            )
+        unknown = [k for k in [*self.state_keys, *self.env_state_keys] if k not in sizes]
+        if unknown:
+            raise ValueError(
+                f"task {self.task} has no low-dim observation(s) {unknown}; known: {sorted(sizes)}"
+            )
+        self._key_sizes = {k: sizes[k] for k in [*self.state_keys, *self.env_state_keys]}
+
+        if self.episode_length is None:
+            self.episode_length = TASKS[self.task].horizon
+        if self.episode_length < 1:
+            raise ValueError(f"episode_length must be >= 1, got {self.episode_length}")
+        action_dim = ARM_ACTION_DIM * len(TASKS[self.task].robots)
+        self.features = {ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(action_dim,))}
+        if self.state_keys:
+            self.features["agent_pos"] = PolicyFeature(
+                type=FeatureType.STATE, shape=(sum(self._key_sizes[k] for k in self.state_keys),)
+            )
+        if self.env_state_keys:
+            self.features["environment_state"] = PolicyFeature(
+                type=FeatureType.ENV, shape=(sum(self._key_sizes[k] for k in self.env_state_keys),)
+            )
+
+    @property
+    def feature_names(self) -> dict[str, list[str]]:
+        """Per-dimension names of each state feature, as the converter names the dataset's."""
+        names: dict[str, list[str]] = {}
+        for feature, keys in ((OBS_STATE, self.state_keys), (OBS_ENV_STATE, self.env_state_keys)):
+            if keys:
+                names[feature] = [n for k in keys for n in component_names(k, self._key_sizes[k])]
+        return names
+
+    def get_env_processors(self):
+        """`lerobot-eval`'s env-side pipeline: hands our dimension names to the policy, which refuses
+        an observation composed differently from its training data, even one of the same size."""
+        from lerobot.processor import PolicyProcessorPipeline
+
+        from lerobot_histcql.feature_names import AttachFeatureNamesStep
+
+        return PolicyProcessorPipeline(
+            steps=[AttachFeatureNamesStep(self.feature_names)]
+        ), PolicyProcessorPipeline(steps=[])
+
+    @property
+    def gym_kwargs(self) -> dict:
+        return {
+            "env_args": self._env_args,
+            "state_keys": list(self.state_keys or []),
+            "env_state_keys": list(self.env_state_keys or []),
+            "render_mode": self.render_mode,
+            "camera": self.camera,
+            "width": self.visualization_width,
+            "height": self.visualization_height,
+            "max_episode_steps": self.episode_length,
+        }
