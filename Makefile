@@ -15,7 +15,7 @@ $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 
 $(STAMP): pyproject.toml $(LOCK) | $(BIN)/python
-	$(BIN)/pip install -c $(LOCK) -e ".[test,robomimic]"
+	$(BIN)/pip install -c $(LOCK) -e ".[test,robomimic,ray]"
 	touch $(STAMP)
 
 install: $(STAMP)
@@ -23,7 +23,7 @@ install: $(STAMP)
 # Resolve pyproject.toml's ranges afresh in a scratch venv and write the exact versions to the lock.
 lock: | $(BIN)/python
 	rm -rf .venv-lock && $(PYTHON) -m venv .venv-lock
-	.venv-lock/bin/pip install ".[test,robomimic]"
+	.venv-lock/bin/pip install ".[test,robomimic,ray]"
 	.venv-lock/bin/pip freeze --exclude-editable | grep -v '^lerobot_policy_histcql' > $(LOCK)
 	rm -rf .venv-lock
 

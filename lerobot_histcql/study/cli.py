@@ -1,0 +1,133 @@
+"""`lerobot-histcql-study`: run a study spec through the real commands, then report it.
+
+    lerobot-histcql-study run SPEC --out DIR [--jobs N] [--launcher local|ray] [--preset NAME|FILE]
+                                   [--set KEY=VALUE ...] [--ray-address ADDR] [--cpus-per-run N]
+    lerobot-histcql-study report DIR
+    lerobot-histcql-study list
+
+SPEC is a YAML file or the name of a packaged spec (`lerobot-histcql-study list`). Re-running the
+same `run` skips finished runs and resumes interrupted ones; `report` writes DIR/report/.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from lerobot_histcql.study.runner import StageFailed
+from lerobot_histcql.study.spec import SpecError, Study, load_study
+
+SPECS_DIR = Path(__file__).with_name("specs")
+
+
+def packaged_specs() -> dict[str, Path]:
+    return {p.stem: p for p in sorted(SPECS_DIR.glob("*.yaml"))}
+
+
+def resolve_spec(spec: str) -> Path:
+    path = Path(spec)
+    if path.is_file():
+        return path
+    if spec in packaged_specs():
+        return packaged_specs()[spec]
+    raise SpecError(
+        f"{spec}: no such file and no packaged spec of that name; packaged: {sorted(packaged_specs())}"
+    )
+
+
+def study_record(study: Study, runs: list) -> dict:
+    """What `report` needs to lay the study out, written to DIR/studies/<name>.json."""
+    return {
+        "name": study.name,
+        "title": study.title,
+        "thesis": study.thesis,
+        "spec": study.source,
+        "table": vars(study.table),
+        "figures": [vars(f) for f in study.figures],
+        "scan": [{"name": p.name, "flag": p.flag, "values": list(p.values)} for p in study.scan],
+        "methods": [{"name": m.name, "policy": m.policy, "goal": m.goal} for m in study.methods],
+        "datasets": [d.to_dict() for d in study.datasets],
+        "runs": [r.to_dict() for r in runs],
+    }
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from lerobot_histcql.study.launchers import prepare_datasets, run_local, run_ray
+    from lerobot_histcql.study.runner import provenance, write_json_atomic
+
+    study = load_study(resolve_spec(args.spec), args.set, args.preset)
+    out: Path = args.out.resolve()
+    (out / "studies").mkdir(parents=True, exist_ok=True)
+    runs = study.runs() if study.trains else []
+    write_json_atomic(out / "studies" / f"{study.name}.json", study_record(study, runs))
+    if not study.trains:  # a data-only study (Table 6.4): record the demos, nothing to train
+        prepare_datasets(study.datasets, out, args.jobs, not args.no_progress)
+        print(f"{study.name}: {len(study.datasets)} datasets ready in {out / 'datasets'}")
+        return 0
+    prov = provenance()
+    print(f"{study.name}: {len(runs)} runs ({len(study.datasets)} datasets x {len(study.methods)} methods "
+          f"x {len(study.scan_points())} settings x {len(study.seeds)} seeds) in {out}", flush=True)  # fmt: skip
+    if args.launcher == "ray":
+        results = run_ray(
+            runs, out, args.jobs, prov, args.ray_address, args.cpus_per_run, not args.no_progress
+        )
+    else:
+        results = run_local(runs, out, args.jobs, prov, not args.no_progress)
+    by_status: dict[str, list[dict]] = {}
+    for r in results:
+        by_status.setdefault(r["status"], []).append(r)
+    counts = ", ".join(f"{len(v)} {k}" for k, v in sorted(by_status.items())) or "all already finished"
+    print(f"{study.name}: {counts}")
+    for r in by_status.get("failed", []):
+        print(f"FAILED {r['id']}: {r['error']}", file=sys.stderr)
+    return 1 if by_status.get("failed") or by_status.get("busy") else 0
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from lerobot_histcql.study.report import report
+
+    for path in report(args.dir.resolve()):
+        print(path)
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="lerobot-histcql-study", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
+    sub = p.add_subparsers(dest="command", required=True)
+    r = sub.add_parser("run", help="run (or resume) a study")
+    r.add_argument("spec", help="study YAML file, or a packaged spec's name")
+    r.add_argument("--out", type=Path, required=True, help="study folder (shared by several specs)")
+    r.add_argument("--jobs", type=int, default=1, help="runs at once; the cores are divided between them")
+    r.add_argument("--launcher", choices=("local", "ray"), default="local")
+    r.add_argument("--preset", default=None, help="preset for every method: a name, or a YAML file")
+    r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a spec entry, e.g. --set steps=2000 --set evaluation.final_episodes=20")  # fmt: skip
+    r.add_argument("--ray-address", default=None, help="Ray cluster address (default: a local instance)")
+    r.add_argument("--cpus-per-run", type=int, default=None, help="Ray: CPUs each run reserves")
+    r.add_argument("--no-progress", action="store_true", help="no progress bar")
+    rep = sub.add_parser("report", help="tables and figures of every study in DIR")
+    rep.add_argument("dir", type=Path)
+    sub.add_parser("list", help="the packaged specs")
+    args = p.parse_args(argv)
+    try:
+        if args.command == "run":
+            if args.jobs < 1:
+                p.error("--jobs must be >= 1")
+            return cmd_run(args)
+        if args.command == "report":
+            return cmd_report(args)
+        for name, path in packaged_specs().items():
+            print(f"{name}: {load_study(path).title}")
+        return 0
+    except (SpecError, ValueError) as e:
+        print(f"lerobot-histcql-study: {e}", file=sys.stderr)
+        return 2
+    except StageFailed as e:  # a dataset could not be made: no run can start
+        print(f"lerobot-histcql-study: {e}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,372 @@
+"""One study run through the real commands, resumable at every stage.
+
+Layout of a study folder:
+
+    datasets/<demos_id>.hdf5, .json     recorded demos (`lerobot-histcql-demos`), their lengths and seeds
+    datasets/<dataset_id>/              the LeRobotDataset (`lerobot-histcql-convert teleop`)
+    runs/<run_id>/run.json              resolved config: dataset, method, flags, commands, seeds
+    runs/<run_id>/provenance.json       package versions, git revision, host
+    runs/<run_id>/train/                `lerobot-histcql-train` output (metrics.jsonl, summary.json, checkpoints)
+    runs/<run_id>/eval_<last|best>/     `lerobot-eval` output (eval_info.json)
+    runs/<run_id>/result.json           what the report reads; then `done`, written last
+    runs/<run_id>/logs/<stage>.log      each command's output
+    studies/<name>.json                 each spec run into the folder, with its run ids
+
+Every stage checks its own output first, so re-running after a crash or a kill repeats only
+unfinished work: a trained run is not retrained, an interrupted one continues from its last
+checkpoint (`--resume=true`), and an evaluation without its `eval_info.json` is redone.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import json
+import math
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+from filelock import FileLock, Timeout
+
+from lerobot_histcql.study.spec import DatasetSpec, RunSpec, flag_value
+
+BIN = Path(sys.executable).parent
+DONE = "done"
+THREAD_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMEXPR_NUM_THREADS")
+VERSIONED = ("lerobot_policy_histcql", "lerobot", "torch", "numpy", "mujoco", "gymnasium", "h5py", "ray")
+
+
+class StageFailed(RuntimeError):
+    """A command of a run failed; the message names the run, the command and its log."""
+
+
+def write_json_atomic(path: Path, data: Any) -> None:
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_text(json.dumps(data, indent=2, default=str))
+    os.replace(tmp, path)
+
+
+def read_json(path: Path) -> Any:
+    return json.loads(path.read_text())
+
+
+_libc = ctypes.CDLL(None, use_errno=True) if sys.platform.startswith("linux") else None
+PR_SET_PDEATHSIG = 1
+
+
+def _die_with_parent() -> None:
+    # A study killed with SIGKILL must not leave a trainer writing into a run folder that the next
+    # invocation resumes: Linux delivers SIGKILL to the child when its parent goes away. (libc is
+    # loaded at import: the child of a threaded parent must not take the dynamic loader's lock.)
+    _libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+
+
+def command_env(threads: int | None) -> dict[str, str]:
+    env = dict(os.environ)
+    env.setdefault("HF_HUB_OFFLINE", "1")
+    env.setdefault("WANDB_MODE", "disabled")
+    env.setdefault("TQDM_MININTERVAL", "10")  # the logs keep a few progress lines, not thousands
+    if threads:
+        env |= dict.fromkeys(THREAD_VARS, str(threads))
+    return env
+
+
+def run_command(args: list[str], log: Path, threads: int | None, what: str) -> None:
+    """Run one of the project's commands with its output in `log`; on failure raise naming both."""
+    log.parent.mkdir(parents=True, exist_ok=True)
+    with log.open("a") as f:
+        f.write(f"\n$ {' '.join(args)}\n")
+        f.flush()
+        preexec = _die_with_parent if _libc is not None else None
+        proc = subprocess.run(
+            args,
+            stdout=f,
+            stderr=subprocess.STDOUT,
+            env=command_env(threads),
+            preexec_fn=preexec,
+            check=False,
+        )
+    if proc.returncode != 0:
+        tail = log.read_text(errors="replace").splitlines()[-15:]
+        raise StageFailed(
+            f"{what}: {Path(args[0]).name} failed (exit {proc.returncode}); log {log}:\n" + "\n".join(tail)
+        )
+
+
+def provenance() -> dict:
+    versions = {}
+    for dist in VERSIONED:
+        try:
+            versions[dist] = metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            versions[dist] = None
+    repo = Path(__file__).resolve().parents[2]
+    git = {"revision": None, "dirty": None}
+    try:
+        rev = subprocess.run(["git", "-C", str(repo), "rev-parse", "HEAD"], capture_output=True, text=True)
+        if rev.returncode == 0:
+            status = subprocess.run(
+                ["git", "-C", str(repo), "status", "--porcelain", "--untracked-files=no"],
+                capture_output=True,
+                text=True,
+            )
+            git = {"revision": rev.stdout.strip(), "dirty": bool(status.stdout.strip())}
+    except OSError:
+        pass
+    return {
+        "versions": versions,
+        "git": git,
+        "python": sys.version.split()[0],
+        "host": socket.gethostname(),
+        "time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+    }
+
+
+# ---- datasets ---------------------------------------------------------------------------------------
+
+
+def _demo_lengths_and_seeds(hdf5: Path) -> dict:
+    import h5py
+
+    with h5py.File(hdf5, "r") as f:
+        demos = sorted(f["data"], key=lambda k: int(k.split("_")[-1]))
+        lengths = [int(f["data"][d].attrs["num_samples"]) for d in demos]
+        seeds = [int(f["data"][d].attrs["seed"]) for d in demos]
+    return {"lengths": lengths, "seeds": seeds}
+
+
+def prepare_dataset(ds: DatasetSpec, root: Path, threads: int | None = None) -> Path:
+    """Record and convert `ds` once; concurrent callers (other jobs, other machines) wait on a lock."""
+    datasets = root / "datasets"
+    datasets.mkdir(parents=True, exist_ok=True)
+    out = datasets / ds.dataset_id
+    logs = datasets / "logs"
+    with FileLock(str(datasets / f".{ds.dataset_id}.lock")):
+        if (out / DONE).is_file():
+            return out
+        demos = datasets / f"{ds.demos_id}.hdf5"
+        with FileLock(str(datasets / f".{ds.demos_id}.lock")):
+            if not (datasets / f"{ds.demos_id}.json").is_file():
+                args = [
+                    str(BIN / "lerobot-histcql-demos"),
+                    *("--task", ds.task, "--demonstrator", ds.demonstrator),
+                    *("--num-demos", str(ds.num_demos), "--seed", str(ds.demo_seed)),
+                    *("--out", str(demos), "--no-progress"),
+                ]
+                for key, value in ds.demo_args:
+                    args += [f"--{key.replace('_', '-')}", flag_value(value)]
+                run_command(args, logs / f"{ds.demos_id}.log", threads, f"demos {ds.demos_id}")
+                info = _demo_lengths_and_seeds(demos) | {"dataset": ds.to_dict(), "command": args}
+                write_json_atomic(datasets / f"{ds.demos_id}.json", info)
+        tmp = datasets / f".tmp-{ds.dataset_id}-{os.getpid()}"
+        shutil.rmtree(tmp, ignore_errors=True)
+        args = [
+            str(BIN / "lerobot-histcql-convert"),
+            *("teleop", str(demos), "--repo-id", f"study/{ds.dataset_id}", "--root", str(tmp)),
+            *("--obs-types", ",".join(ds.obs_types)),
+        ]
+        run_command(args, logs / f"{ds.dataset_id}.log", threads, f"convert {ds.dataset_id}")
+        (tmp / DONE).write_text(json.dumps({"command": args}))
+        shutil.rmtree(out, ignore_errors=True)  # a folder left by a conversion killed mid-move
+        os.replace(tmp, out)
+    return out
+
+
+# ---- runs -------------------------------------------------------------------------------------------
+
+
+def _env_flags(run: RunSpec, episodes: int) -> list[str]:
+    ev = run.evaluation
+    return [
+        "--env.type=grasp",
+        f"--env.task={run.dataset.task}",
+        f"--env.obs_types={flag_value(list(run.dataset.obs_types))}",
+        f"--eval.n_episodes={episodes}",
+        f"--eval.batch_size={min(ev.batch_size, episodes)}",
+        "--eval.use_async_envs=false",
+        *(f"--{k}={flag_value(v)}" for k, v in ev.env_overrides),
+    ]
+
+
+def train_command(run: RunSpec, dataset: Path, out: Path) -> list[str]:
+    ev = run.evaluation
+    args = [
+        str(BIN / "lerobot-histcql-train"),
+        f"--dataset.repo_id=study/{run.dataset.dataset_id}",
+        f"--dataset.root={dataset}",
+        f"--policy.type={run.method.policy}",
+        f"--policy.device={run.device}",
+        *run.train_flags,
+        f"--steps={run.steps}",
+        f"--seed={run.seed}",
+        f"--save_freq={run.save_every}",
+        f"--log_freq={run.log_every}",
+        f"--env_eval_freq={ev.every}",
+        *_env_flags(run, ev.episodes),
+        f"--output_dir={out}",
+    ]
+    if ev.validation_split:
+        args += [f"--dataset.eval_split={ev.validation_split}", f"--eval_steps={ev.validation_every}"]
+    return args
+
+
+def eval_command(run: RunSpec, checkpoint: Path, out: Path) -> list[str]:
+    ev = run.evaluation
+    return [
+        str(BIN / "lerobot-eval"),
+        f"--policy.path={checkpoint}",
+        f"--policy.device={run.device}",
+        *_env_flags(run, ev.final_episodes),
+        f"--seed={ev.final_seed(run.seed)}",
+        f"--output_dir={out}",
+    ]
+
+
+def _train(run: RunSpec, run_dir: Path, dataset: Path, threads: int | None) -> None:
+    out = run_dir / "train"
+    if (out / "summary.json").is_file():
+        return
+    log = run_dir / "logs" / "train.log"
+    config = out / "checkpoints" / "last" / "pretrained_model" / "train_config.json"
+    if config.is_file():
+        args = [
+            str(BIN / "lerobot-histcql-train"),
+            f"--config_path={config}",
+            "--resume=true",
+            f"--output_dir={out}",  # the study folder may have moved since the checkpoint
+            f"--dataset.root={dataset}",
+        ]
+    else:
+        shutil.rmtree(out, ignore_errors=True)  # killed before its first checkpoint: start over
+        args = train_command(run, dataset, out)
+    run_command(args, log, threads, f"run {run.id}")
+
+
+def _evaluate(run: RunSpec, run_dir: Path, which: str, threads: int | None) -> dict | None:
+    checkpoint = run_dir / "train" / "checkpoints" / which / "pretrained_model"
+    if not checkpoint.is_dir() or run.evaluation.final_episodes == 0:
+        return None  # no best checkpoint without evaluations or a validation split
+    out = run_dir / f"eval_{which}"
+    info_file = out / "eval_info.json"
+    if not info_file.is_file():
+        shutil.rmtree(out, ignore_errors=True)
+        run_command(
+            eval_command(run, checkpoint, out), run_dir / "logs" / f"eval_{which}.log", threads, run.id
+        )
+    overall = read_json(info_file)["overall"]
+    n = int(overall["n_episodes"])
+    successes = round(overall["pc_success"] / 100.0 * n)
+    low, high = wilson_interval(successes, n)
+    return {
+        "success_rate": successes / n if n else math.nan,
+        "successes": successes,
+        "n_episodes": n,
+        "start_seed": run.evaluation.final_seed(run.seed),
+        "wilson95": [low, high],
+    }
+
+
+def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
+    """95% Wilson score interval of a success rate (sound at 0 and n successes, unlike the normal one)."""
+    if n == 0:
+        return math.nan, math.nan
+    p = successes / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z / (1 + z * z / n) * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+    # At 0 (or n) successes the bound is exactly 0 (or 1); the formula leaves a rounding residue.
+    low = 0.0 if successes == 0 else max(0.0, centre - half)
+    high = 1.0 if successes == n else min(1.0, centre + half)
+    return low, high
+
+
+def read_training(train_dir: Path, run: RunSpec) -> dict:
+    """Evaluations, validation losses and the best checkpoint of a finished training run.
+
+    `summary.json`'s `evaluations` where the trainer writes them; otherwise (or for what they lack)
+    the `eval/success_rate` records of `metrics.jsonl`, the last record of a step winning (a resumed
+    run repeats the steps after its last checkpoint)."""
+    summary = read_json(train_dir / "summary.json") if (train_dir / "summary.json").is_file() else {}
+    records: dict[int, dict] = {}
+    metrics = train_dir / "metrics.jsonl"
+    if metrics.is_file():
+        for line in metrics.read_text().splitlines():
+            if line.strip():
+                rec = json.loads(line)
+                records.setdefault(int(rec["step"]), {}).update(rec)
+    evaluations = summary.get("evaluations")
+    if not isinstance(evaluations, list) or not all("success_rate" in e for e in evaluations):
+        evaluations = [
+            {"step": step, "success_rate": rec["eval/success_rate"], "n_episodes": run.evaluation.episodes}
+            for step, rec in sorted(records.items())
+            if rec.get("eval/success_rate") is not None
+        ]
+    validation = [
+        {"step": step, "loss": rec["val/loss"]}
+        for step, rec in sorted(records.items())
+        if rec.get("val/loss") is not None
+    ]
+    successes = [e["success_rate"] for e in evaluations]
+    return {
+        "evaluations": evaluations,
+        "validation": validation,
+        "max_success": max(successes) if successes else summary.get("max_success_rate"),
+        "final_periodic_success": successes[-1] if successes else None,
+        "best_checkpoint": summary.get("best") or {},
+        "final_record": summary.get("final") or {},
+    }
+
+
+def execute_run(run: RunSpec, root: Path, threads: int | None, prov: dict) -> dict:
+    """Run `run` to completion (or finish what an earlier invocation started); returns its result."""
+    run_dir = root / "runs" / run.id
+    if (run_dir / DONE).is_file():
+        return read_json(run_dir / "result.json") | {"status": "skipped"}
+    run_dir.mkdir(parents=True, exist_ok=True)
+    try:
+        lock = FileLock(str(run_dir / ".lock"), timeout=0)
+        lock.acquire()
+    except Timeout:
+        return {"id": run.id, "status": "busy"}  # another invocation is running it right now
+    try:
+        dataset = prepare_dataset(run.dataset, root, threads)
+        config = run.to_dict() | {
+            "commands": {
+                "train": train_command(run, dataset, run_dir / "train"),
+                **{
+                    f"eval_{w}": eval_command(
+                        run, run_dir / "train" / "checkpoints" / w / "pretrained_model", run_dir / f"eval_{w}"
+                    )
+                    for w in run.evaluation.checkpoints
+                },
+            },
+            "seeds": {
+                "train": run.seed,
+                "demo_seed": run.dataset.demo_seed,
+                "demo_episode_seeds": f"datasets/{run.dataset.demos_id}.json",
+                "final_eval_start_seed": run.evaluation.final_seed(run.seed),
+                "final_eval_episodes": run.evaluation.final_episodes,
+            },
+        }
+        write_json_atomic(run_dir / "run.json", config)
+        write_json_atomic(run_dir / "provenance.json", prov)
+        start = time.perf_counter()
+        _train(run, run_dir, dataset, threads)
+        result = {"id": run.id} | read_training(run_dir / "train", run)
+        for which in run.evaluation.checkpoints:
+            result[f"{which}_eval"] = _evaluate(run, run_dir, which, threads)
+        result["seeds"] = config["seeds"] | {
+            "periodic_eval_start_seeds": [e.get("start_seed") for e in result["evaluations"]]
+        }
+        result["wall_s_this_invocation"] = time.perf_counter() - start
+        write_json_atomic(run_dir / "result.json", result)
+        write_json_atomic(run_dir / DONE, {"time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())})
+        return result | {"status": "finished"}
+    finally:
+        lock.release()
