@@ -17,6 +17,8 @@ from lerobot.configs import FeatureType, PolicyFeature
 from lerobot.envs.configs import EnvConfig
 from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_STATE
 
+from lerobot_histcql.feature_names import feature_name_env_processors
+
 
 @EnvConfig.register_subclass("grasp")
 @dataclass
@@ -77,15 +79,8 @@ class GraspEnvConfig(EnvConfig):
         return names
 
     def get_env_processors(self):
-        """`lerobot-eval`'s env-side pipeline: hands our dimension names to the policy, which refuses
-        an observation composed differently from its training data, even one of the same size."""
-        from lerobot.processor import PolicyProcessorPipeline
-
-        from lerobot_histcql.feature_names import AttachFeatureNamesStep
-
-        return PolicyProcessorPipeline(
-            steps=[AttachFeatureNamesStep(self.feature_names)]
-        ), PolicyProcessorPipeline(steps=[])
+        """`lerobot-eval`'s env-side pipeline: our dimension names for the policy's composition check."""
+        return feature_name_env_processors(self.feature_names)
 
     @property
     def gym_kwargs(self) -> dict:

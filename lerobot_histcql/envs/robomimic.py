@@ -30,6 +30,7 @@ from lerobot_histcql.converters.robomimic import (
     component_names,
     default_state_keys,
 )
+from lerobot_histcql.feature_names import feature_name_env_processors
 
 ARM_ACTION_DIM = 7  # OSC_POSE delta (6) + gripper (1) per robot
 
@@ -183,15 +184,8 @@ class RobomimicEnvConfig(EnvConfig):
         return names
 
     def get_env_processors(self):
-        """`lerobot-eval`'s env-side pipeline: hands our dimension names to the policy, which refuses
-        an observation composed differently from its training data, even one of the same size."""
-        from lerobot.processor import PolicyProcessorPipeline
-
-        from lerobot_histcql.feature_names import AttachFeatureNamesStep
-
-        return PolicyProcessorPipeline(
-            steps=[AttachFeatureNamesStep(self.feature_names)]
-        ), PolicyProcessorPipeline(steps=[])
+        """`lerobot-eval`'s env-side pipeline: our dimension names for the policy's composition check."""
+        return feature_name_env_processors(self.feature_names)
 
     @property
     def gym_kwargs(self) -> dict:
