@@ -194,6 +194,8 @@ def test_ray_launcher_local_instance(tiny_study, tmp_path):
 def test_packaged_specs_expand(tmp_path):
     counts = {}
     for name, path in packaged_specs().items():
+        if name == "table_6_8":
+            continue  # needs the robomimic PH files by path: tests/test_study_robomimic.py
         s = load_study(path)
         runs = s.runs() if s.trains else []
         assert len({r.id for r in runs}) == len(runs), name

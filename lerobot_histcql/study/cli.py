@@ -2,11 +2,15 @@
 
     lerobot-histcql-study run SPEC --out DIR [--jobs N] [--launcher local|ray] [--preset NAME|FILE]
                                    [--set KEY=VALUE ...] [--ray-address ADDR] [--cpus-per-run N]
+                                   [--dataset-file TASK=PATH ...]
     lerobot-histcql-study report DIR
     lerobot-histcql-study list
 
 SPEC is a YAML file or the name of a packaged spec (`lerobot-histcql-study list`). Re-running the
 same `run` skips finished runs and resumes interrupted ones; `report` writes DIR/report/.
+`--dataset-file Lift=/data/lift/ph/low_dim_v141.hdf5` gives the robomimic file of the spec's Lift
+dataset given by path (Table 6.8's PH files), in place of any `file:` the spec names; a spec with
+such a dataset left without a file stops before anything runs, naming each task and the flag.
 """
 
 from __future__ import annotations
@@ -56,7 +60,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     from lerobot_histcql.study.launchers import prepare_datasets, run_local, run_ray
     from lerobot_histcql.study.runner import provenance, write_json_atomic
 
-    study = load_study(resolve_spec(args.spec), args.set, args.preset)
+    study = load_study(resolve_spec(args.spec), args.set, args.preset, args.dataset_file)
+    study.check_files()
     out: Path = args.out.resolve()
     (out / "studies").mkdir(parents=True, exist_ok=True)
     runs = study.runs() if study.trains else []
@@ -106,6 +111,8 @@ def main(argv: list[str] | None = None) -> int:
                    help="override a spec entry, e.g. --set steps=2000 --set evaluation.final_episodes=20")  # fmt: skip
     r.add_argument("--ray-address", default=None, help="Ray cluster address (default: a local instance)")
     r.add_argument("--cpus-per-run", type=int, default=None, help="Ray: CPUs each run reserves")
+    r.add_argument("--dataset-file", action="append", default=[], metavar="TASK=PATH",
+                   help="the robomimic HDF5 file of the spec's TASK dataset, e.g. Lift=low_dim_v141.hdf5")  # fmt: skip
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
     rep = sub.add_parser("report", help="tables and figures of every study in DIR")
     rep.add_argument("dir", type=Path)

@@ -5,7 +5,8 @@ figures `report/<name>_band.png` (smoothed mean with a min/max band across seeds
 Figure 6.2) and `report/<name>_runs.png` (one curve per run, as Figure 6.3). A cell holds the mean
 ± std over seeds (population std) of its metric, the number of seeds and episodes behind it, the
 final and the re-evaluated best checkpoint's success pooled over seeds with a 95% Wilson interval,
-and the thesis' own number where the thesis has one (`thesis.yaml`, transcribed with its section).
+and the thesis' own number where the thesis has one (`thesis.yaml`, transcribed with its section;
+its `aliases` map our row and column names to the printed ones, e.g. ToolHang -> Tool-Hang).
 """
 
 from __future__ import annotations
@@ -29,6 +30,17 @@ METRIC_TEXT = {
     "best_success": "success rate of the best checkpoint, re-evaluated by lerobot-eval",
     "demo_length": "demonstration length in steps",
 }
+COLUMN_ORDER = [
+    "OpenDrawer",
+    "OpenDoor",
+    "PourCup",
+    "LiftObject",
+    "Lift",
+    "Can",
+    "Square",
+    "Transport",
+    "ToolHang",
+]
 
 
 def thesis_numbers() -> dict:
@@ -48,7 +60,8 @@ def axis_label(run: dict, axis: str) -> str:
     if axis == "task":
         return run["dataset"]["task"].removesuffix("-v0")
     if axis == "demonstrator":
-        return DEMONSTRATOR_LABELS[run["dataset"]["demonstrator"]]
+        demonstrator = run["dataset"]["demonstrator"]
+        return DEMONSTRATOR_LABELS.get(demonstrator, demonstrator)  # robomimic's are free labels
     if axis == "scan":
         return scan_label(run["scan_point"])
     raise ValueError(f"unknown axis {axis!r}")
@@ -142,6 +155,8 @@ def _cells(root: Path, study: dict, results: list[dict]) -> dict[tuple[str, str]
 
 
 def _thesis_cell(thesis: dict | None, row: str, column: str) -> tuple[float, float] | None:
+    aliases = (thesis or {}).get("aliases", {})
+    row, column = aliases.get(row, row), aliases.get(column, column)
     text = ((thesis or {}).get("rows", {}).get(row) or {}).get(column)
     return parse_pm(text) if text else None
 
@@ -169,7 +184,7 @@ def build_report(root: Path, study_file: Path, out: Path) -> dict:
     metric = table["metric"]
     rows = _ordered(sorted({r for r, _ in cells}), list((thesis or {}).get("rows", {})))
     rows = _ordered(rows, [m["name"] for m in study.get("methods", [])] if table["rows"] == "method" else [])
-    columns = _ordered(sorted({c for _, c in cells}), ["OpenDrawer", "OpenDoor", "PourCup", "LiftObject"])
+    columns = _ordered(sorted({c for _, c in cells}), COLUMN_ORDER)
     digits = 0 if metric == "demo_length" else 2
     records = []
     for (row, column), c in sorted(cells.items()):
@@ -379,7 +394,7 @@ def _figures(study: dict, results: list[dict], out: Path) -> list[Path]:
         for item in finished:
             run = item["run"]
             panels[axis_label(run, spec["panel"])][axis_label(run, spec["group"])].append(item)
-        names = _ordered(sorted(panels), ["OpenDrawer", "OpenDoor", "PourCup", "LiftObject"])
+        names = _ordered(sorted(panels), COLUMN_ORDER)
         fig, axes = plt.subplots(1, len(names), figsize=(4.2 * len(names), 3.4), squeeze=False, sharey=True)
         for ax, panel in zip(axes[0], names, strict=True):
             for color, (group, items) in enumerate(sorted(panels[panel].items())):

@@ -2,8 +2,11 @@
 
 Layout of a study folder:
 
-    datasets/<demos_id>.hdf5, .json     recorded demos (`lerobot-histcql-demos`), their lengths and seeds
-    datasets/<dataset_id>/              the LeRobotDataset (`lerobot-histcql-convert teleop`)
+    datasets/<demos_id>.hdf5, .json     recorded demos (`lerobot-histcql-demos`, or
+                                        `lerobot-histcql-robomimic-demos`), their lengths and seeds;
+                                        a robomimic file given by path is read where it lies (only
+                                        the .json: its path, size, SHA-256 and demo lengths)
+    datasets/<dataset_id>/              the LeRobotDataset (`lerobot-histcql-convert teleop|robomimic`)
     runs/<run_id>/run.json              resolved config: dataset, method, flags, commands, seeds
     runs/<run_id>/provenance.json       package versions, git revision, host
     runs/<run_id>/train/                `lerobot-histcql-train` output (metrics.jsonl, summary.json, checkpoints)
@@ -35,7 +38,7 @@ from typing import Any
 
 from filelock import FileLock, Timeout
 
-from lerobot_histcql.study.spec import DatasetSpec, RunSpec, flag_value
+from lerobot_histcql.study.spec import DatasetSpec, RobomimicDatasetSpec, RunSpec, flag_value
 
 BIN = Path(sys.executable).parent
 DONE = "done"
@@ -136,14 +139,47 @@ def _demo_lengths_and_seeds(hdf5: Path) -> dict:
     import h5py
 
     with h5py.File(hdf5, "r") as f:
-        demos = sorted(f["data"], key=lambda k: int(k.split("_")[-1]))
+        demos = sorted((k for k in f["data"] if k.startswith("demo_")), key=lambda k: int(k.split("_")[-1]))
         lengths = [int(f["data"][d].attrs["num_samples"]) for d in demos]
-        seeds = [int(f["data"][d].attrs["seed"]) for d in demos]
+        # gym-grasp demos store their episode seed; robomimic's files do not
+        seeds = [int(f["data"][d].attrs["seed"]) if "seed" in f["data"][d].attrs else None for d in demos]
     return {"lengths": lengths, "seeds": seeds}
 
 
-def prepare_dataset(ds: DatasetSpec, root: Path, threads: int | None = None) -> Path:
-    """Record and convert `ds` once; concurrent callers (other jobs, other machines) wait on a lock."""
+def _demo_command(ds: DatasetSpec | RobomimicDatasetSpec, demos: Path) -> list[str]:
+    """The recording command of generated demos (gym-grasp's, or the scripted robosuite expert's)."""
+    from gym_grasp.demos import DEMO_SEED_BASE
+
+    if isinstance(ds, RobomimicDatasetSpec):
+        # episode seeds far above the evaluations' (start_seed + i), as gym-grasp's demos
+        first_seed = DEMO_SEED_BASE + ds.demo_seed * 1_000_003
+        args = [
+            str(BIN / "lerobot-histcql-robomimic-demos"),
+            *(ds.task, "--output", str(demos), "--num-demos", str(ds.num_demos)),
+            *("--seed", str(first_seed), "--overwrite"),  # a file left by a kill before its .json
+        ]
+    else:
+        args = [
+            str(BIN / "lerobot-histcql-demos"),
+            *("--task", ds.task, "--demonstrator", ds.demonstrator),
+            *("--num-demos", str(ds.num_demos), "--seed", str(ds.demo_seed)),
+            *("--out", str(demos), "--no-progress"),
+        ]
+    for key, value in ds.demo_args:
+        args += [f"--{key.replace('_', '-')}", flag_value(value)]
+    return args
+
+
+def _convert_flags(ds: DatasetSpec | RobomimicDatasetSpec) -> tuple[str, list[str]]:
+    """`lerobot-histcql-convert`'s format and its observation flags for `ds`."""
+    if isinstance(ds, RobomimicDatasetSpec):
+        keys = [("--state-keys", ds.state_keys), ("--env-state-keys", ds.env_state_keys)]
+        return "robomimic", [a for flag, k in keys if k is not None for a in (flag, ",".join(k))]
+    return "teleop", ["--obs-types", ",".join(ds.obs_types)]
+
+
+def prepare_dataset(ds: DatasetSpec | RobomimicDatasetSpec, root: Path, threads: int | None = None) -> Path:
+    """Record (or read) and convert `ds` once; concurrent callers (other jobs, other machines) wait on a lock."""
     datasets = root / "datasets"
     datasets.mkdir(parents=True, exist_ok=True)
     out = datasets / ds.dataset_id
@@ -151,26 +187,22 @@ def prepare_dataset(ds: DatasetSpec, root: Path, threads: int | None = None) -> 
     with FileLock(str(datasets / f".{ds.dataset_id}.lock")):
         if (out / DONE).is_file():
             return out
-        demos = datasets / f"{ds.demos_id}.hdf5"
+        given = isinstance(ds, RobomimicDatasetSpec) and not ds.generated
+        demos = Path(ds.file) if given else datasets / f"{ds.demos_id}.hdf5"
         with FileLock(str(datasets / f".{ds.demos_id}.lock")):
             if not (datasets / f"{ds.demos_id}.json").is_file():
-                args = [
-                    str(BIN / "lerobot-histcql-demos"),
-                    *("--task", ds.task, "--demonstrator", ds.demonstrator),
-                    *("--num-demos", str(ds.num_demos), "--seed", str(ds.demo_seed)),
-                    *("--out", str(demos), "--no-progress"),
-                ]
-                for key, value in ds.demo_args:
-                    args += [f"--{key.replace('_', '-')}", flag_value(value)]
-                run_command(args, logs / f"{ds.demos_id}.log", threads, f"demos {ds.demos_id}")
+                args = None if given else _demo_command(ds, demos)
+                if args is not None:
+                    run_command(args, logs / f"{ds.demos_id}.log", threads, f"demos {ds.demos_id}")
                 info = _demo_lengths_and_seeds(demos) | {"dataset": ds.to_dict(), "command": args}
                 write_json_atomic(datasets / f"{ds.demos_id}.json", info)
         tmp = datasets / f".tmp-{ds.dataset_id}-{os.getpid()}"
         shutil.rmtree(tmp, ignore_errors=True)
+        fmt, flags = _convert_flags(ds)
         args = [
             str(BIN / "lerobot-histcql-convert"),
-            *("teleop", str(demos), "--repo-id", f"study/{ds.dataset_id}", "--root", str(tmp)),
-            *("--obs-types", ",".join(ds.obs_types)),
+            *(fmt, str(demos), "--repo-id", f"study/{ds.dataset_id}", "--root", str(tmp)),
+            *flags,
         ]
         run_command(args, logs / f"{ds.dataset_id}.log", threads, f"convert {ds.dataset_id}")
         (tmp / DONE).write_text(json.dumps({"command": args}))
@@ -182,14 +214,25 @@ def prepare_dataset(ds: DatasetSpec, root: Path, threads: int | None = None) -> 
 # ---- runs -------------------------------------------------------------------------------------------
 
 
-def _env_flags(run: RunSpec, episodes: int) -> list[str]:
+def _env_flags(run: RunSpec, dataset: Path, episodes: int) -> list[str]:
+    """The env of `run`'s data: gym-grasp's task and observation types, or robosuite rebuilt from the
+    converted robomimic dataset's `env_args` (one env at a time: a robosuite sim per batch slot costs
+    its build time and memory, and CPU rollouts gain nothing from the batch)."""
     ev = run.evaluation
+    if isinstance(run.dataset, RobomimicDatasetSpec):
+        env = ["--env.type=robomimic", f"--env.dataset_root={dataset}"]
+        batch_size = 1
+    else:
+        env = [
+            "--env.type=grasp",
+            f"--env.task={run.dataset.task}",
+            f"--env.obs_types={flag_value(list(run.dataset.obs_types))}",
+        ]
+        batch_size = min(ev.batch_size, episodes)
     return [
-        "--env.type=grasp",
-        f"--env.task={run.dataset.task}",
-        f"--env.obs_types={flag_value(list(run.dataset.obs_types))}",
+        *env,
         f"--eval.n_episodes={episodes}",
-        f"--eval.batch_size={min(ev.batch_size, episodes)}",
+        f"--eval.batch_size={batch_size}",
         "--eval.use_async_envs=false",
         *(f"--{k}={flag_value(v)}" for k, v in ev.env_overrides),
     ]
@@ -209,7 +252,7 @@ def train_command(run: RunSpec, dataset: Path, out: Path) -> list[str]:
         f"--save_freq={run.save_every}",
         f"--log_freq={run.log_every}",
         f"--env_eval_freq={ev.every}",
-        *_env_flags(run, ev.episodes),
+        *_env_flags(run, dataset, ev.episodes),
         f"--output_dir={out}",
     ]
     if ev.validation_split:
@@ -217,13 +260,13 @@ def train_command(run: RunSpec, dataset: Path, out: Path) -> list[str]:
     return args
 
 
-def eval_command(run: RunSpec, checkpoint: Path, out: Path) -> list[str]:
+def eval_command(run: RunSpec, checkpoint: Path, out: Path, dataset: Path) -> list[str]:
     ev = run.evaluation
     return [
         str(BIN / "lerobot-eval"),
         f"--policy.path={checkpoint}",
         f"--policy.device={run.device}",
-        *_env_flags(run, ev.final_episodes),
+        *_env_flags(run, dataset, ev.final_episodes),
         f"--seed={ev.final_seed(run.seed)}",
         f"--output_dir={out}",
     ]
@@ -243,13 +286,17 @@ def _train(run: RunSpec, run_dir: Path, dataset: Path, threads: int | None) -> N
             f"--output_dir={out}",  # the study folder may have moved since the checkpoint
             f"--dataset.root={dataset}",
         ]
+        if isinstance(run.dataset, RobomimicDatasetSpec):
+            args.append(
+                f"--env.dataset_root={dataset}"
+            )  # the env is rebuilt from the dataset, wherever it is now
     else:
         shutil.rmtree(out, ignore_errors=True)  # killed before its first checkpoint: start over
         args = train_command(run, dataset, out)
     run_command(args, log, threads, f"run {run.id}")
 
 
-def _evaluate(run: RunSpec, run_dir: Path, which: str, threads: int | None) -> dict | None:
+def _evaluate(run: RunSpec, run_dir: Path, dataset: Path, which: str, threads: int | None) -> dict | None:
     checkpoint = run_dir / "train" / "checkpoints" / which / "pretrained_model"
     if not checkpoint.is_dir() or run.evaluation.final_episodes == 0:
         return None  # no best checkpoint without evaluations or a validation split
@@ -258,7 +305,10 @@ def _evaluate(run: RunSpec, run_dir: Path, which: str, threads: int | None) -> d
     if not info_file.is_file():
         shutil.rmtree(out, ignore_errors=True)
         run_command(
-            eval_command(run, checkpoint, out), run_dir / "logs" / f"eval_{which}.log", threads, run.id
+            eval_command(run, checkpoint, out, dataset),
+            run_dir / "logs" / f"eval_{which}.log",
+            threads,
+            run.id,
         )
     overall = read_json(info_file)["overall"]
     n = int(overall["n_episodes"])
@@ -341,7 +391,10 @@ def execute_run(run: RunSpec, root: Path, threads: int | None, prov: dict) -> di
                 "train": train_command(run, dataset, run_dir / "train"),
                 **{
                     f"eval_{w}": eval_command(
-                        run, run_dir / "train" / "checkpoints" / w / "pretrained_model", run_dir / f"eval_{w}"
+                        run,
+                        run_dir / "train" / "checkpoints" / w / "pretrained_model",
+                        run_dir / f"eval_{w}",
+                        dataset,
                     )
                     for w in run.evaluation.checkpoints
                 },
@@ -360,7 +413,7 @@ def execute_run(run: RunSpec, root: Path, threads: int | None, prov: dict) -> di
         _train(run, run_dir, dataset, threads)
         result = {"id": run.id} | read_training(run_dir / "train", run)
         for which in run.evaluation.checkpoints:
-            result[f"{which}_eval"] = _evaluate(run, run_dir, which, threads)
+            result[f"{which}_eval"] = _evaluate(run, run_dir, dataset, which, threads)
         result["seeds"] = config["seeds"] | {
             "periodic_eval_start_seeds": [e.get("start_seed") for e in result["evaluations"]]
         }

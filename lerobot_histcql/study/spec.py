@@ -4,6 +4,11 @@
 expands it into one `RunSpec` per dataset x method x scan point x seed. A run's folder name holds
 a hash of everything that decides its result, so two specs that ask for the same run share it and
 a changed setting never reuses a run made with another.
+
+A dataset is gym-grasp demos (`lerobot-histcql-demos`) or a robomimic low-dim HDF5 file
+(`source: robomimic`): a file by path (`file:`, or `--dataset-file TASK=PATH` on the command line),
+or scripted robosuite demos (`num_demos:`, `lerobot-histcql-robomimic-demos`). A file is known by
+its content (SHA-256): the same file at another path is the same dataset, an edited one a new one.
 """
 
 from __future__ import annotations
@@ -26,7 +31,7 @@ AXES = ("method", "dataset", "task", "demonstrator", "scan")
 RESERVED_FLAGS = frozenset(
     {"steps", "seed", "output_dir", "resume", "config_path", "dataset.repo_id", "dataset.root", "policy.type"}
     | {"policy.device", "env.type", "env.task", "env.obs_types", "env_eval_freq", "eval.n_episodes"}
-    | {"dataset.eval_split", "eval_steps"}
+    | {"dataset.eval_split", "eval_steps", "env.dataset_root", "env.dataset_file"}
 )
 DEMONSTRATOR_LABELS = {"machine": "machine-generated", "human": "human"}  # the thesis' row names
 EVAL_SEED_LIMIT = 2**32  # LeRobot's set_seed feeds the seed to numpy, which takes 32 bits
@@ -96,6 +101,10 @@ class DatasetSpec:
     def dataset_id(self) -> str:
         return f"{self.demos_id}__obs-{short_hash(self.obs_types)}"
 
+    @property
+    def identity(self) -> dict:
+        return self.to_dict() | {"label": None}  # labels name a cell, not a result
+
     def to_dict(self) -> dict:
         return {
             "task": self.task,
@@ -108,6 +117,126 @@ class DatasetSpec:
             "demos_id": self.demos_id,
             "dataset_id": self.dataset_id,
         }
+
+
+ROBOMIMIC_SOURCE = "robomimic"
+ROBOMIMIC_FILE_FLAG = "--dataset-file"
+
+
+@dataclass(frozen=True)
+class RobomimicDatasetSpec:
+    """A robomimic low-dim dataset: a file by path (`file`), or `num_demos` scripted demos.
+
+    A file-by-path entry without its file yet (`file` None, `generated` False) is waiting for
+    `--dataset-file TASK=PATH`; a study holding one cannot expand into runs."""
+
+    task: str  # Lift, Can, Square, Transport, ToolHang
+    label: str
+    demonstrator: str  # a free label: "file" or "scripted" unless the spec names it (e.g. proficient-human)
+    generated: bool
+    num_demos: int | None = None  # scripted: demos to record; a file: the demos it holds
+    demo_seed: int | None = None  # scripted only
+    # scripted only: the generator's options (noise, steps_after_success)
+    demo_args: tuple[tuple[str, Any], ...] = ()
+    file: str | None = None
+    file_sha256: str | None = None
+    file_size: int | None = None
+    state_keys: tuple[str, ...] | None = None  # None: the converter's defaults
+    env_state_keys: tuple[str, ...] | None = None
+
+    @property
+    def task_label(self) -> str:
+        return self.task
+
+    @property
+    def pending(self) -> bool:
+        return not self.generated and self.file is None
+
+    @property
+    def demos_id(self) -> str:
+        """The demos: the scripted recording, or the file's content."""
+        if self.generated:
+            base = f"{self.task}_scripted{self.num_demos}_demoseed{self.demo_seed}"
+            return f"{base}-{short_hash(self.demo_args)}" if self.demo_args else base
+        if self.pending:
+            raise SpecError(
+                f"robomimic {self.task}: no file yet (pass {ROBOMIMIC_FILE_FLAG} {self.task}=PATH)"
+            )
+        return f"{self.task}_file{self.num_demos}-{self.file_sha256[:8]}"
+
+    @property
+    def dataset_id(self) -> str:
+        keys = [list(self.state_keys or []), list(self.env_state_keys or [])]
+        return f"{self.demos_id}__keys-{short_hash(keys)}"
+
+    @property
+    def identity(self) -> dict:
+        # the file's content decides the result, not where it lies (another machine, another path)
+        return self.to_dict() | {"label": None, "file": None}
+
+    def to_dict(self) -> dict:
+        return {
+            "source": ROBOMIMIC_SOURCE,
+            "task": self.task,
+            "demonstrator": self.demonstrator,
+            "generated": self.generated,
+            "num_demos": self.num_demos,
+            "demo_seed": self.demo_seed,
+            "demo_args": dict(self.demo_args),
+            "file": self.file,
+            "file_sha256": self.file_sha256,
+            "file_size": self.file_size,
+            "state_keys": None if self.state_keys is None else list(self.state_keys),
+            "env_state_keys": None if self.env_state_keys is None else list(self.env_state_keys),
+            "label": self.label,
+            "demos_id": None if self.pending else self.demos_id,
+            "dataset_id": None if self.pending else self.dataset_id,
+        }
+
+
+def sha256_of_file(path: Path, chunk: int = 1 << 22) -> str:
+    digest = hashlib.sha256()
+    with path.open("rb") as f:
+        while block := f.read(chunk):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def with_file(ds: RobomimicDatasetSpec, file: Path, where: str) -> RobomimicDatasetSpec:
+    """`ds` reading `file`: checked to be a robomimic file of `ds.task`, known by its content."""
+    import dataclasses
+
+    import h5py
+    from gym_robomimic import TASK_BY_ENV_NAME
+
+    file = Path(file).expanduser().resolve()
+    if not file.is_file():
+        raise SpecError(f"{where}: robomimic {ds.task}: {file}: no such file")
+    try:
+        with h5py.File(file, "r") as f:
+            if "data" not in f:
+                raise SpecError(
+                    f"{where}: robomimic {ds.task}: {file}: no 'data' group (not a robomimic file)"
+                )
+            demos = [k for k in f["data"] if k.startswith("demo_")]
+            env_args = json.loads(f["data"].attrs.get("env_args", "{}"))
+    except OSError as e:
+        raise SpecError(f"{where}: robomimic {ds.task}: {file}: not an HDF5 file ({e})") from e
+    recorded = TASK_BY_ENV_NAME.get(env_args.get("env_name"))
+    if recorded != ds.task:
+        raise SpecError(
+            f"{where}: robomimic {ds.task}: {file} was recorded in {env_args.get('env_name')!r} "
+            f"(task {recorded}), not in {ds.task}'s env"
+        )
+    if not demos:
+        raise SpecError(f"{where}: robomimic {ds.task}: {file}: no demo_* groups under data/")
+    return dataclasses.replace(
+        ds,
+        file=str(file),
+        file_sha256=sha256_of_file(file),
+        file_size=file.stat().st_size,
+        num_demos=len(demos),
+    )
 
 
 @dataclass(frozen=True)
@@ -144,7 +273,7 @@ class EvalSpec:
 class RunSpec:
     """One training run and its evaluations: everything that decides its result."""
 
-    dataset: DatasetSpec
+    dataset: DatasetSpec | RobomimicDatasetSpec
     method: MethodSpec
     scan_point: tuple[tuple[str, Any], ...]
     seed: int
@@ -158,7 +287,7 @@ class RunSpec:
     @property
     def identity(self) -> dict:
         return {
-            "dataset": self.dataset.to_dict() | {"label": None},  # labels name a cell, not a result
+            "dataset": self.dataset.identity,
             "policy": self.method.policy,
             "train_flags": list(self.train_flags),
             "seed": self.seed,
@@ -243,7 +372,7 @@ class Study:
     seeds: tuple[int, ...]
     steps: int
     device: str
-    datasets: list[DatasetSpec]
+    datasets: list[DatasetSpec | RobomimicDatasetSpec]
     methods: list[MethodSpec]
     evaluation: EvalSpec
     table: TableSpec
@@ -274,6 +403,7 @@ class Study:
         """Every run the spec asks for; a scan value equal to the preset's runs once, as the preset."""
         from lerobot_histcql.study.presets import preset_overrides
 
+        self.check_files()
         flag_of = {p.name: p.flag for p in self.scan}
         runs: dict[str, RunSpec] = {}
         for dataset, method, point, seed in itertools.product(
@@ -302,6 +432,16 @@ class Study:
     @property
     def trains(self) -> bool:
         return bool(self.methods)
+
+    def check_files(self) -> None:
+        """A robomimic dataset given by path needs its file: name each missing task and the flag."""
+        missing = [d.task for d in self.datasets if isinstance(d, RobomimicDatasetSpec) and d.pending]
+        if missing:
+            flags = " ".join(f"{ROBOMIMIC_FILE_FLAG} {t}=PATH.hdf5" for t in missing)
+            raise SpecError(
+                f"{self.name}: no robomimic file for task(s) {', '.join(missing)}; pass {flags} "
+                "(or drop those tasks: --set 'datasets=[...]')"
+            )
 
 
 # ---- parsing ----------------------------------------------------------------------------------------
@@ -347,10 +487,13 @@ def _parse_datasets(path: Path, entries: Any) -> list[DatasetSpec]:
 
     if not isinstance(entries, list):
         raise SpecError(f"{path}: datasets must be a list")
-    out: list[DatasetSpec] = []
+    out: list[DatasetSpec | RobomimicDatasetSpec] = []
     keys = {"task", "demonstrator", "num_demos", "demo_seed", "obs_types", "extra_obs_types", "label"}
     for i, entry in enumerate(entries):
-        r = _Reader(path, f"datasets[{i}]", entry, keys | {"demo_args"})
+        if isinstance(entry, dict) and entry.get("source", "grasp") != "grasp":
+            out += _parse_robomimic_dataset(path, i, entry)
+            continue
+        r = _Reader(path, f"datasets[{i}]", entry, keys | {"demo_args", "source"})
         tasks = _listify(r.get("task", (str, list)))
         demonstrators = _listify(r.get("demonstrator", (str, list)))
         num_demos = r.get("num_demos", int, 200, lambda n: n > 0)
@@ -386,6 +529,71 @@ def _parse_datasets(path: Path, entries: Any) -> list[DatasetSpec]:
                 )
             )
     return out
+
+
+def _parse_robomimic_dataset(path: Path, i: int, entry: dict) -> list[RobomimicDatasetSpec]:
+    """`{source: robomimic, task: ..., file: PATH}` (a file; without `file`, one from --dataset-file)
+    or `{source: robomimic, task: ..., num_demos: N, demo_seed: S}` (scripted demos)."""
+    from gym_robomimic import TASKS
+    from gym_robomimic.demos import EXPERTS
+
+    where = f"datasets[{i}]"
+    keys = {"source", "task", "file", "num_demos", "demo_seed", "demo_args", "demonstrator", "label"}
+    r = _Reader(path, where, entry, keys | {"state_keys", "env_state_keys"})
+    if r.get("source", str) != ROBOMIMIC_SOURCE:
+        raise r.fail("source", f"{entry['source']!r} is not one of ['grasp', '{ROBOMIMIC_SOURCE}']")
+    tasks = _listify(r.get("task", (str, list)))
+    file = r.get("file", str, None)
+    generated = "num_demos" in entry
+    if generated and file is not None:
+        raise r.fail("file", "give a file or num_demos (scripted demos), not both")
+    if file is not None and len(tasks) > 1:
+        raise r.fail("file", f"one file cannot hold the tasks {tasks}: one entry per file")
+    state_keys = r.get("state_keys", list, None)
+    env_state_keys = r.get("env_state_keys", list, None)
+    out = []
+    for task in tasks:
+        if task not in TASKS:
+            raise r.fail("task", f"unknown robomimic task {task!r}; known: {sorted(TASKS)}")
+        if generated and task not in EXPERTS:
+            raise r.fail("task", f"no scripted demos for {task}; scripted tasks: {sorted(EXPERTS)}")
+        demonstrator = r.get("demonstrator", str, "scripted" if generated else "file")
+        ds = RobomimicDatasetSpec(
+            task=task,
+            label=r.get("label", str, None) or f"{task} {demonstrator}",
+            demonstrator=demonstrator,
+            generated=generated,
+            num_demos=r.get("num_demos", int, None, lambda n: n > 0) if generated else None,
+            demo_seed=r.get("demo_seed", int, 0, lambda n: n >= 0) if generated else None,
+            demo_args=tuple(sorted(r.get("demo_args", dict, {}).items())) if generated else (),
+            state_keys=None if state_keys is None else tuple(state_keys),
+            env_state_keys=None if env_state_keys is None else tuple(env_state_keys),
+        )
+        if file is not None:
+            ds = with_file(ds, path.parent / Path(file).expanduser(), f"{path}: {where}.file")
+        out.append(ds)
+    return out
+
+
+def apply_dataset_files(study: Study, files: list[str]) -> None:
+    """`--dataset-file TASK=PATH`: the file of the spec's robomimic `TASK` dataset(s) given by path."""
+    by_task: dict[str, list[int]] = {}
+    for i, d in enumerate(study.datasets):
+        if isinstance(d, RobomimicDatasetSpec) and not d.generated:
+            by_task.setdefault(d.task, []).append(i)
+    for item in files:
+        task, sep, file = item.partition("=")
+        if not sep or not task or not file:
+            raise SpecError(
+                f"{ROBOMIMIC_FILE_FLAG} {item!r}: expected TASK=PATH, e.g. Lift=/data/lift/ph/low_dim_v141.hdf5"
+            )
+        if task not in by_task:
+            raise SpecError(
+                f"{ROBOMIMIC_FILE_FLAG} {item}: {study.name} has no robomimic dataset of task {task!r} "
+                f"given by path; its tasks: {sorted(by_task)}"
+            )
+        for i in by_task[task]:
+            study.datasets[i] = with_file(study.datasets[i], Path(file), f"{ROBOMIMIC_FILE_FLAG} {item}")
 
 
 def _parse_methods(path: Path, entries: Any, default_preset: str | None, known_presets: set[str]) -> list:
@@ -463,9 +671,12 @@ def _set_dotted(data: dict, dotted: str, value: Any) -> None:
     node[keys[-1]] = value
 
 
-def load_study(path: Path, sets: list[str] = (), preset: str | None = None) -> Study:
+def load_study(
+    path: Path, sets: list[str] = (), preset: str | None = None, dataset_files: list[str] = ()
+) -> Study:
     """Read and validate a spec; `sets` are `key.sub=value` overrides (YAML values), `preset` replaces
-    every method's preset (a name, or a YAML file holding one preset)."""
+    every method's preset (a name, or a YAML file holding one preset), `dataset_files` are
+    `TASK=PATH` robomimic files for the spec's datasets given by path."""
     from lerobot_histcql.study.presets import load_preset_file, packaged_presets
 
     path = Path(path)
@@ -550,4 +761,5 @@ def load_study(path: Path, sets: list[str] = (), preset: str | None = None) -> S
         raise SpecError(f"{path}: evaluation seeds reach {last_seed}, past 2**32; use smaller seeds")
     if study.trains and table.metric == "demo_length":
         raise SpecError(f"{path}: table.metric demo_length is for a spec without methods")
+    apply_dataset_files(study, list(dataset_files))
     return study

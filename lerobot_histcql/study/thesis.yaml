@@ -66,6 +66,8 @@ table_6_8:
     and standard deviation of the maximum success rates averaged over three seeds. For comparison,
     we also include the results of BC-RNN reported by Mandlekar et al. [11].
   metric: max_success
+  # our method and task names -> the printed ones ([11]: the numbers Mandlekar et al. report)
+  aliases: {CQL: "CQL [11]", BC-RNN: "BC-RNN [11]", ToolHang: Tool-Hang}
   rows:
     CQL [11]: {Lift: "0.93 ± 0.05", Can: "0.38 ± 0.08", Square: "0.05 ± 0.03", Transport: "0.00 ± 0.00", Tool-Hang: "0.00 ± 0.00"}
     CQL-EXT: {Lift: "1.00 ± 0.00", Can: "0.38 ± 0.05", Square: "0.22 ± 0.08", Transport: "0.00 ± 0.00", Tool-Hang: "0.00 ± 0.00"}
