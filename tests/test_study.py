@@ -179,7 +179,10 @@ def test_ray_launcher_local_instance(tiny_study, tmp_path):
     spec = write_spec(
         tmp_path / "tiny.yaml", seeds=[0, 3], evaluation=TINY["evaluation"] | {"checkpoints": ["last"]}
     )
-    proc = study("run", str(spec), "--out", str(out), "--launcher", "ray", "--jobs", "2", cwd=tmp_path)
+    # Ray's start-up alone can take minutes on a loaded 2-core machine: the timeout only guards a hang.
+    proc = study(
+        "run", str(spec), "--out", str(out), "--launcher", "ray", "--jobs", "2", cwd=tmp_path, timeout=900
+    )
     assert "2 finished" in proc.stdout  # other evaluation checkpoints: new runs, on the shared dataset
     assert len(list((out / "datasets").glob("*.hdf5"))) == 1
     new = [d for d in (out / "runs").iterdir() if not (tiny_study / "runs" / d.name).exists()]
@@ -207,19 +210,19 @@ def test_packaged_specs_expand(tmp_path):
     # a scan value equal to the preset's runs once; a scanned parameter skips the methods it excludes
     scan = load_study(packaged_specs()["appendix_a_1_cql"]).runs()
     assert sum(r.method.name == "BC" for r in scan) == 3
-    assert not any(r.scan_label == "actor_lr=3e-4" for r in scan)  # the cpu preset's own value
+    assert not any(r.scan_label == "actor_lr=1e-4" for r in scan)  # the cpu preset's own value
 
 
 def test_presets_and_overrides(tmp_path):
     spec = write_spec(tmp_path / "s.yaml", preset="cpu")
     flags = load_study(spec).runs()[0].train_flags
     assert (
-        "--policy.actor_lr=0.0003" in flags and "--batch_size=16" in flags and "--batch_size=128" not in flags
+        "--policy.actor_lr=0.0001" in flags and "--batch_size=16" in flags and "--batch_size=128" not in flags
     )
     preset = tmp_path / "mine.yaml"
     preset.write_text(yaml.safe_dump({"cql": {"policy.target_tau": 0.01}}))
     flags = load_study(spec, preset=str(preset)).runs()[0].train_flags
-    assert "--policy.target_tau=0.01" in flags and "--policy.actor_lr=0.0003" not in flags
+    assert "--policy.target_tau=0.01" in flags and "--policy.actor_lr=0.0001" not in flags
     changed = load_study(spec, sets=["steps=500", "evaluation.final_episodes=7"]).runs()[0]
     assert changed.steps == 500 and changed.evaluation.final_episodes == 7
     assert changed.id != load_study(spec).runs()[0].id  # another setting never reuses a run
