@@ -28,3 +28,14 @@ def run_cli(
     )
     assert proc.returncode == 0, f"{args[0]} failed:\n{proc.stdout[-3000:]}\n{proc.stderr[-6000:]}"
     return proc
+
+
+def skip_without_robosuite() -> None:
+    """Skip unless the robomimic extra is installed, without importing robosuite: importing it loads
+    MuJoCo, which then keeps the GL backend it found, before the envs choose EGL on a headless machine."""
+    import importlib.util
+
+    import pytest
+
+    if importlib.util.find_spec("robosuite") is None:
+        pytest.skip("the robomimic extra is not installed", allow_module_level=True)

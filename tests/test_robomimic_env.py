@@ -21,9 +21,9 @@ import h5py
 import numpy as np
 import pandas as pd
 import pytest
-from helpers import cli_env, run_cli
+from helpers import cli_env, run_cli, skip_without_robosuite
 
-pytest.importorskip("robosuite", reason="the robomimic extra is not installed")
+skip_without_robosuite()
 
 from gym_robomimic import TASKS  # noqa: E402
 

@@ -16,7 +16,7 @@ from pathlib import Path
 import h5py
 import pytest
 import yaml
-from helpers import cli_env, console_script, run_cli
+from helpers import cli_env, console_script, run_cli, skip_without_robosuite
 
 from lerobot_histcql.study.cli import packaged_specs
 from lerobot_histcql.study.report import _thesis_cell, thesis_numbers
@@ -80,7 +80,7 @@ def fake_robomimic_file(path: Path, env_name: str, lengths: list[int]) -> Path:
 @pytest.fixture(scope="module")
 def lift_file(tmp_path_factory) -> Path:
     """Four scripted Lift demos in robomimic's HDF5 layout, recorded by the real generator."""
-    pytest.importorskip("robosuite")
+    skip_without_robosuite()
     work = tmp_path_factory.mktemp("lift")
     out = work / "lift.hdf5"
     run_cli(
@@ -140,7 +140,7 @@ def test_study_on_a_file_by_path_runs_and_reports(lift_file, tmp_path):
 
 @pytest.mark.slow
 def test_scripted_demos_recorded_converted_and_reported(tmp_path):
-    pytest.importorskip("robosuite")
+    skip_without_robosuite()
     datasets = [{"source": "robomimic", "task": "Lift", "num_demos": 3, "demo_seed": 1}]
     spec = write_spec(
         tmp_path / "lengths.yaml",
