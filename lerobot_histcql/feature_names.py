@@ -68,14 +68,3 @@ class AttachFeatureNamesStep(ObservationProcessorStep):
 
     def transform_features(self, features):
         return features
-
-
-def feature_name_env_processors(feature_names: dict[str, list[str]]):
-    """An env config's `get_env_processors()` for `lerobot-eval`: the pre-processor hands the env's
-    dimension names to the policy, which refuses an observation composed differently from its training
-    data, even one of the same size; the post-processor does nothing."""
-    from lerobot.processor import PolicyProcessorPipeline
-
-    return PolicyProcessorPipeline(steps=[AttachFeatureNamesStep(feature_names)]), PolicyProcessorPipeline(
-        steps=[]
-    )

@@ -9,37 +9,23 @@ This module imports neither MuJoCo nor the env classes.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from gym_grasp import ACTION_DIM, TASKS
-from gym_grasp.obs_spec import OBS_SIZES, dimension_names, split_robot_object
-from lerobot.configs import FeatureType, PolicyFeature
+from gym_grasp.obs_spec import dimension_names, split_robot_object
 from lerobot.envs.configs import EnvConfig
-from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_STATE
+from lerobot.utils.constants import OBS_ENV_STATE, OBS_STATE
 
-from lerobot_histcql.feature_names import feature_name_env_processors
+from lerobot_histcql.envs.base import NamedStateEnvConfig
 
 
 @EnvConfig.register_subclass("grasp")
 @dataclass
-class GraspEnvConfig(EnvConfig):
+class GraspEnvConfig(NamedStateEnvConfig):
     task: str | None = "OpenDrawer-v0"
     fps: int = 30
     # observation types in selection order; None selects the task's defaults
     obs_types: list[str] | None = None
-    # control steps per episode; None uses the task's horizon
-    episode_length: int | None = None
-    render_mode: str = "rgb_array"
-    visualization_width: int = 256
-    visualization_height: int = 256
-    features: dict[str, PolicyFeature] = field(default_factory=dict)
-    features_map: dict[str, str] = field(
-        default_factory=lambda: {
-            ACTION: ACTION,
-            "agent_pos": OBS_STATE,
-            "environment_state": OBS_ENV_STATE,
-        }
-    )
 
     def __post_init__(self) -> None:
         if self.task not in TASKS:
@@ -52,20 +38,7 @@ class GraspEnvConfig(EnvConfig):
             raise ValueError(
                 f"task {self.task} has no observation type(s) {unknown}; available: {list(spec.available_obs_types)}"
             )
-        if self.episode_length is None:
-            self.episode_length = spec.horizon
-        if self.episode_length < 1:
-            raise ValueError(f"episode_length must be >= 1, got {self.episode_length}")
-        robot, objects = split_robot_object(self.obs_types)
-        self.features = {ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(ACTION_DIM,))}
-        if robot:
-            self.features["agent_pos"] = PolicyFeature(
-                type=FeatureType.STATE, shape=(sum(OBS_SIZES[t] for t in robot),)
-            )
-        if objects:
-            self.features["environment_state"] = PolicyFeature(
-                type=FeatureType.ENV, shape=(sum(OBS_SIZES[t] for t in objects),)
-            )
+        self._set_episode_length_and_features(spec.horizon, ACTION_DIM)
 
     @property
     def feature_names(self) -> dict[str, list[str]]:
@@ -77,10 +50,6 @@ class GraspEnvConfig(EnvConfig):
         if objects:
             names[OBS_ENV_STATE] = [n for t in objects for n in dimension_names(t)]
         return names
-
-    def get_env_processors(self):
-        """`lerobot-eval`'s env-side pipeline: our dimension names for the policy's composition check."""
-        return feature_name_env_processors(self.feature_names)
 
     @property
     def gym_kwargs(self) -> dict:

@@ -15,14 +15,13 @@ does, so that `--env.type=robomimic` without the extra stops at once with the co
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from gym_robomimic import TASK_BY_ENV_NAME, TASKS, low_dim_key_sizes, require_robosuite
-from lerobot.configs import FeatureType, PolicyFeature
 from lerobot.envs.configs import EnvConfig
-from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_STATE
+from lerobot.utils.constants import OBS_ENV_STATE, OBS_STATE
 
 from lerobot_histcql.converters.robomimic import (
     DEFAULT_ENV_STATE_KEYS,
@@ -30,7 +29,7 @@ from lerobot_histcql.converters.robomimic import (
     component_names,
     default_state_keys,
 )
-from lerobot_histcql.feature_names import feature_name_env_processors
+from lerobot_histcql.envs.base import NamedStateEnvConfig
 
 ARM_ACTION_DIM = 7  # OSC_POSE delta (6) + gripper (1) per robot
 
@@ -81,7 +80,7 @@ def read_robomimic_file(path: Path) -> RecordedSource:
 
 @EnvConfig.register_subclass("robomimic")
 @dataclass
-class RobomimicEnvConfig(EnvConfig):
+class RobomimicEnvConfig(NamedStateEnvConfig):
     # Lift, Can, Square, Transport or ToolHang; None takes the task from the dataset's env_args (else Lift)
     task: str | None = None
     fps: int = DEFAULT_FPS
@@ -92,20 +91,7 @@ class RobomimicEnvConfig(EnvConfig):
     # obs keys of observation.state / observation.environment_state; None: the dataset's (or the defaults)
     state_keys: list[str] | None = None
     env_state_keys: list[str] | None = None
-    # control steps per episode; None uses robomimic's rollout horizon for the task
-    episode_length: int | None = None
-    render_mode: str = "rgb_array"
     camera: str = "agentview"
-    visualization_width: int = 256
-    visualization_height: int = 256
-    features: dict[str, PolicyFeature] = field(default_factory=dict)
-    features_map: dict[str, str] = field(
-        default_factory=lambda: {
-            ACTION: ACTION,
-            "agent_pos": OBS_STATE,
-            "environment_state": OBS_ENV_STATE,
-        }
-    )
 
     def __post_init__(self) -> None:
         require_robosuite()
@@ -159,20 +145,10 @@ class RobomimicEnvConfig(EnvConfig):
             )
         self._key_sizes = {k: sizes[k] for k in [*self.state_keys, *self.env_state_keys]}
 
-        if self.episode_length is None:
-            self.episode_length = TASKS[self.task].horizon
-        if self.episode_length < 1:
-            raise ValueError(f"episode_length must be >= 1, got {self.episode_length}")
-        action_dim = ARM_ACTION_DIM * len(TASKS[self.task].robots)
-        self.features = {ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(action_dim,))}
-        if self.state_keys:
-            self.features["agent_pos"] = PolicyFeature(
-                type=FeatureType.STATE, shape=(sum(self._key_sizes[k] for k in self.state_keys),)
-            )
-        if self.env_state_keys:
-            self.features["environment_state"] = PolicyFeature(
-                type=FeatureType.ENV, shape=(sum(self._key_sizes[k] for k in self.env_state_keys),)
-            )
+        # episode_length None: robomimic's rollout horizon for the task
+        self._set_episode_length_and_features(
+            TASKS[self.task].horizon, ARM_ACTION_DIM * len(TASKS[self.task].robots)
+        )
 
     @property
     def feature_names(self) -> dict[str, list[str]]:
@@ -182,10 +158,6 @@ class RobomimicEnvConfig(EnvConfig):
             if keys:
                 names[feature] = [n for k in keys for n in component_names(k, self._key_sizes[k])]
         return names
-
-    def get_env_processors(self):
-        """`lerobot-eval`'s env-side pipeline: our dimension names for the policy's composition check."""
-        return feature_name_env_processors(self.feature_names)
 
     @property
     def gym_kwargs(self) -> dict:
