@@ -56,7 +56,7 @@ class CriticDiagnostics:
         num_frames: int = 1024,
         seed: int = 0,
     ) -> None:
-        ends = (data._offset_in_episode == data._episode_length - 1).cpu().numpy()
+        ends = data.is_last_frame.cpu().numpy()
         r = rewards.detach().double().cpu().numpy()
         returns = torch.from_numpy(discounted_returns(r, ends, discount)).float()
         g = torch.Generator().manual_seed(seed)
@@ -71,8 +71,7 @@ class CriticDiagnostics:
         if not callable(getattr(policy, "q_values", None)):
             return None
         if policy.config.reward_source == "episode_end":
-            ends = data._offset_in_episode == data._episode_length - 1
-            rewards = ends.float() - 1.0
+            rewards = data.is_last_frame.float() - 1.0
         elif REWARD in data.columns:
             rewards = data.columns[REWARD].reshape(data.num_frames, -1)[:, 0]
         else:

@@ -47,7 +47,7 @@ def test_diagnostics_compare_q_with_the_returns(setup, caplog):
     policy, pre, data = setup
     diag = CriticDiagnostics.for_policy(policy, data)
     rewards = data.columns["next.reward"].numpy()
-    ends = (data._offset_in_episode == data._episode_length - 1).numpy()
+    ends = data.is_last_frame.numpy()
     expected = discounted_returns(rewards, ends, policy.config.discount)[diag.rows.numpy()].mean()
     with caplog.at_level(logging.WARNING):
         stats = diag(policy, pre)

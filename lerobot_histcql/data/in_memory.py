@@ -84,6 +84,11 @@ class InMemoryWindowDataset:
         for key, deltas in self.delta_indices.items():
             self._window_groups.setdefault(tuple(deltas.tolist()), []).append(key)
 
+    @property
+    def is_last_frame(self) -> torch.Tensor:
+        """[N] bool: whether each row is its episode's last frame."""
+        return self._offset_in_episode == self._episode_length - 1
+
     def __len__(self) -> int:
         return self.num_frames
 
