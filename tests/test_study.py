@@ -328,7 +328,8 @@ def test_data_only_study_reports_demo_lengths(tiny_study, tmp_path):
     shutil.copytree(tiny_study / "datasets", out / "datasets")  # the fixture's demos: nothing to record
     spec = write_spec(tmp_path / "t64.yaml", name="t64", thesis="table_6_4", methods=[])
     yaml_spec = yaml.safe_load(spec.read_text()) | {
-        "table": {"rows": "demonstrator", "metric": "demo_length"}
+        "table": {"rows": "demonstrator", "metric": "demo_length"},
+        "notes": ["OpenDrawer's machine demos cannot be as short as the thesis'."],
     }
     spec.write_text(yaml.safe_dump(yaml_spec))
     study("run", str(spec), "--out", str(out), cwd=tmp_path)
@@ -340,6 +341,9 @@ def test_data_only_study_reports_demo_lengths(tiny_study, tmp_path):
         11,
         1,
     )
+    md = (out / "report" / "t64.md").read_text()
+    assert f"thesis 11 ± 1 ({cell['mean'] / 11 - 1:+.0%})" in md
+    assert "- OpenDrawer's machine demos cannot be as short as the thesis'." in md
 
 
 def test_scan_report_picks_the_best_value(tmp_path):

@@ -225,6 +225,8 @@ def build_report(root: Path, study_file: Path, out: Path) -> dict:
         text += ")"
         if rec["thesis_mean"] is not None:
             text += f"<br>thesis {_fmt(rec['thesis_mean'], rec['thesis_std'], digits)}"
+            if metric == "demo_length" and rec["thesis_mean"] > 0:
+                text += f" ({rec['mean'] / rec['thesis_mean'] - 1:+.0%})"
         if rec["goal"]:
             text += f"<br>{rec['goal']}"
         return text
@@ -285,6 +287,9 @@ def build_report(root: Path, study_file: Path, out: Path) -> dict:
             f"| {k} | {v['scanned']} | {v['choice']} |" for k, v in thesis["parameters"].items()
         ]
         md += [""]
+    notes = study["spec"].get("notes", [])
+    if notes:
+        md += ["Notes:", *[f"- {n}" for n in notes], ""]
     failed = [i["run"]["id"] for i in results if i["result"] is None]
     if failed:
         md += [f"Unfinished runs ({len(failed)}): " + ", ".join(failed), ""]

@@ -691,8 +691,9 @@ def load_study(
             raise SpecError(f"--set {item!r}: expected KEY=VALUE")
         _set_dotted(raw, key, yaml.safe_load(value))
     allowed = {"name", "title", "thesis", "seeds", "steps", "device", "preset", "presets", "datasets"}
-    allowed |= {"methods", "evaluation", "scan", "table", "figures", "save_every", "log_every"}
+    allowed |= {"methods", "evaluation", "scan", "table", "figures", "save_every", "log_every", "notes"}
     r = _Reader(path, "study", raw, allowed)
+    r.get("notes", list, [], lambda notes: all(isinstance(n, str) for n in notes))  # the report prints them
     presets = packaged_presets() | r.get("presets", dict, {})
     default_preset = r.get("preset", str, None)
     if preset is not None:
