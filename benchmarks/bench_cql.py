@@ -16,11 +16,13 @@ float32 matmul rate of this machine, and the CPU use of every other process duri
     .venv/bin/python benchmarks/bench_cql.py                        # ours only
     .venv/bin/python benchmarks/bench_cql.py --others /tmp/bench-venv/bin/python   # + robomimic, d3rlpy
     .venv/bin/python benchmarks/bench_cql.py --device cuda --updates 200           # on a GPU
+    .venv/bin/python benchmarks/bench_cql.py --setting small --updates 30 --others /tmp/bench-venv/bin/python
+                                            # (128, 128) nets, batch 128: the CPU preset's critic size
 
 robomimic and d3rlpy live in their own venv, never in .venv (d3rlpy pins gymnasium 1.0). That venv
 reads torch from .venv through a .pth file and gets the two libraries without their dependency pins:
 
-    python3.12 -m venv /tmp/bench-venv
+    "$(.venv/bin/python -c 'import sys; print(sys._base_executable)')" -m venv /tmp/bench-venv  # .venv's Python 3.12
     echo "$PWD/.venv/lib/python3.12/site-packages" > /tmp/bench-venv/lib/python3.12/site-packages/zz_main.pth
     /tmp/bench-venv/bin/pip install --no-deps robomimic==0.3.0 d3rlpy==2.8.1 gym==0.26.2 gym-notices six \
         structlog colorama dataclasses-json marshmallow typing-inspect mypy-extensions scikit-learn scipy \
@@ -42,6 +44,17 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import timed_block  # noqa: E402
 
 OBS, ACT, BATCH, HIDDEN, N, ENSEMBLE = 30, 11, 256, (256, 512, 256), 10, 2
+# --setting: the thesis' networks (the default), or the small CPU setting of issue 11's update-rate goal
+# ((128, 128) actor and critics, batch 128; >= 3x d3rlpy), where per-operation overhead dominates.
+SETTINGS = {"thesis": (256, (256, 512, 256)), "small": (128, (128, 128))}
+
+
+def use_setting(name: str) -> None:
+    """Set the batch size and hidden layers every function below reads."""
+    global BATCH, HIDDEN
+    BATCH, HIDDEN = SETTINGS[name]
+
+
 # Whether each implementation, as its users run it, keeps freed CPU memory (see lerobot_histcql.cpu_memory).
 MALLOC_AS_SHIPPED = {"ours": "retain", "robomimic": "default", "d3rlpy": "default"}
 
@@ -254,6 +267,7 @@ def main() -> None:
         "--rounds", type=int, default=6, help="rounds; each times one block of every implementation"
     )
     p.add_argument("--device", default="cpu")
+    p.add_argument("--setting", choices=sorted(SETTINGS), default="thesis", help="batch and network sizes")
     p.add_argument("--max-other-cpu", type=float, default=10.0, help="drop blocks with more other load (%%)")
     p.add_argument("--compile", action="store_true", help="also torch.compile our update step")
     p.add_argument("--others", default=None, help="python of a venv with robomimic 0.3.0 and d3rlpy 2.8.1")
@@ -264,6 +278,7 @@ def main() -> None:
         help="also time robomimic and d3rlpy with our CPU memory retention (lerobot_histcql.cpu_memory)",
     )
     args = p.parse_args()
+    use_setting(args.setting)
     if args.worker is not None:
         worker(args.worker, args.device, args.compile, args.malloc or MALLOC_AS_SHIPPED[args.worker])
         return
@@ -287,7 +302,7 @@ def main() -> None:
     workers = []
     for python, impl, extra in jobs:
         proc = subprocess.Popen(
-            [python, str(here), "--worker", impl, "--device", args.device, *extra],
+            [python, str(here), "--worker", impl, "--device", args.device, "--setting", args.setting, *extra],
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
             stderr=subprocess.DEVNULL,
