@@ -1,5 +1,6 @@
 # Thesis section 6.2.2, Figure 6.2a: standard CQL with and without observation normalization on
-# human OpenDoor data; smoothed mean success over three seeds with the smoothed min/max band.
+# human OpenDoor data; smoothed mean success over three seeds with the smoothed min/max band. Evaluated
+# as Table 6.5 (20 episodes every 2,000 steps), so `normalized` is Table 6.5's CQL run, trained once.
 name: figure_6_2a
 title: "Figure 6.2a: effect of normalizing observations in standard CQL (human OpenDoor)"
 thesis: figure_6_2a
@@ -14,7 +15,7 @@ methods:
     policy: cql
     overrides:
       policy.normalization_mapping: {STATE: IDENTITY, ENV: IDENTITY, ACTION: MIN_MAX}
-evaluation: {every: 1000, episodes: 20, final_episodes: 100}
+evaluation: {every: 2000, episodes: 20, final_episodes: 100}
 table: {rows: method, columns: task, metric: max_success}
 figures:
   - {kind: band, group: method, panel: task, smoothing: 0.6}
