@@ -104,11 +104,15 @@ def test_task_builds_resets_steps_renders_and_reports_success(task):
             assert reward == float(info["is_success"]) and terminated is info["is_success"] and not truncated
         frame = env.render()
         assert frame.shape == (48, 64, 3) and frame.dtype == np.uint8 and frame.std() > 5
-        # a seeded reset reproduces the scene; another seed moves the objects
+        # a seeded reset reproduces the scene; another seed moves the objects; resets are soft (the
+        # simulation is kept, not rebuilt with its renderer as robosuite's default hard reset does)
+        sim = robosuite_env.sim
         again, _ = env.reset(seed=3)
         other, _ = env.reset(seed=4)
         np.testing.assert_array_equal(again["environment_state"], first["environment_state"])
         assert not np.array_equal(other["environment_state"], first["environment_state"])
+        assert robosuite_env.sim is sim
+        assert env.render().shape == (48, 64, 3)
     finally:
         env.close()
 

@@ -2,7 +2,8 @@
 
 The env is built the way robomimic's `EnvRobosuite` builds its eval env from a dataset: robosuite's
 `make(env_name, **env_kwargs)` with rendering flags, `ignore_done` and object observations forced,
-camera observations off (low-dim data), and robosuite's `object-state` observed as `object`.
+camera observations off (low-dim data), and robosuite's `object-state` observed as `object`; resets are
+robosuite's soft resets (see `robosuite_kwargs`).
 Observations are the LeRobot pair the converter writes: `agent_pos` is the concatenation of the state
 keys (robot0_* keys, plus the robot1_* twins for Transport), `environment_state` that of the
 environment keys (`object`), both float32 with quaternions in robosuite's (x, y, z, w) order.
@@ -73,6 +74,11 @@ def robosuite_kwargs(env_args: dict[str, Any], offscreen: bool) -> dict[str, Any
         use_object_obs=True,
         use_camera_obs=False,
         camera_depths=False,
+        # robosuite's default hard reset rebuilds the model, the simulation and the renderer on every
+        # reset: 1.7 s a reset on Lift here, and memory grows with each rebuild (RSS 3.1 GB after eight
+        # resets against 1.1 GB; 7 GB in a 100-episode lerobot-eval). The soft reset re-samples the
+        # same placements and robot noise in 5 ms; `reset_to` still rebuilds a demo's scene.
+        hard_reset=False,
     )
     robots = kwargs.get("robots", ["Panda"])
     robots = [robots] if isinstance(robots, str) else list(robots)
