@@ -131,6 +131,32 @@ def _wait_for(predicate, timeout: float, what: str) -> None:
 
 
 @pytest.mark.slow
+def test_export_then_reuse_takes_the_stored_runs(tiny_study, tmp_path):
+    store = tmp_path / "store"
+    study("export", str(tiny_study), "--to", str(store), cwd=tmp_path)
+    files = [p for p in store.rglob("*") if p.is_file()]
+    assert not any("checkpoints" in p.parts or p.suffix in (".mp4", ".safetensors") for p in files)
+    assert sum(p.stat().st_size for p in files) < 1_000_000  # small enough to commit
+    study("report", str(store), cwd=tmp_path)
+    study("report", str(tiny_study), cwd=tmp_path)
+    cells = [json.loads((d / "report" / "tiny.json").read_text())["cells"] for d in (store, tiny_study)]
+    assert cells[0] == cells[1] and cells[0][0]["n"] == 2
+
+    # another machine: a fresh folder takes the two runs from the store and trains nothing
+    fresh = tmp_path / "fresh"
+    proc = study("run", str(write_spec(tmp_path / "tiny.yaml")), "--out", str(fresh), "--reuse", str(store),
+                 cwd=tmp_path)  # fmt: skip
+    assert "2 finished runs taken from" in proc.stdout and "2 skipped" in proc.stdout
+    assert not (fresh / "datasets").exists()
+    for seed, run_dir in run_dirs(fresh).items():
+        original = run_dirs(tiny_study)[seed]
+        assert (run_dir / "result.json").read_text() == (original / "result.json").read_text()
+        assert not (run_dir / "train" / "checkpoints").exists()
+    again = study("export", str(fresh), "--to", str(store), cwd=tmp_path)
+    assert "0 finished runs copied" in again.stdout
+
+
+@pytest.mark.slow
 def test_resume_after_sigkill(tiny_study, tmp_path):
     out = tmp_path / "out"
     shutil.copytree(tiny_study, out)

@@ -4,6 +4,7 @@
                                    [--set KEY=VALUE ...] [--ray-address ADDR] [--cpus-per-run N]
                                    [--dataset-file TASK=PATH ...]
     lerobot-histcql-study report DIR
+    lerobot-histcql-study export DIR --to STORE
     lerobot-histcql-study list
 
 SPEC is a YAML file or the name of a packaged spec (`lerobot-histcql-study list`). Re-running the
@@ -11,6 +12,9 @@ same `run` skips finished runs and resumes interrupted ones; `report` writes DIR
 `--dataset-file Lift=/data/lift/ph/low_dim_v141.hdf5` gives the robomimic file of the spec's Lift
 dataset given by path (Table 6.8's PH files), in place of any `file:` the spec names; a spec with
 such a dataset left without a file stops before anything runs, naming each task and the flag.
+`export` copies DIR's finished runs without their checkpoints into STORE (a study folder of a few
+kilobytes per run, to commit or carry to another machine); `run --reuse STORE` takes the spec's runs
+finished there instead of running them again.
 """
 
 from __future__ import annotations
@@ -59,6 +63,7 @@ def study_record(study: Study, runs: list) -> dict:
 def cmd_run(args: argparse.Namespace) -> int:
     from lerobot_histcql.study.launchers import prepare_datasets, run_local, run_ray
     from lerobot_histcql.study.runner import provenance, write_json_atomic
+    from lerobot_histcql.study.store import import_runs
 
     study = load_study(resolve_spec(args.spec), args.set, args.preset, args.dataset_file)
     study.check_files()
@@ -66,6 +71,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     (out / "studies").mkdir(parents=True, exist_ok=True)
     runs = study.runs() if study.trains else []
     write_json_atomic(out / "studies" / f"{study.name}.json", study_record(study, runs))
+    for store in args.reuse:
+        reused = import_runs(store.resolve(), out, [r.id for r in runs])
+        print(f"{study.name}: {len(reused)} finished runs taken from {store}")
     if not study.trains:  # a data-only study (Table 6.4): record the demos, nothing to train
         prepare_datasets(study.datasets, out, args.jobs, not args.no_progress)
         print(f"{study.name}: {len(study.datasets)} datasets ready in {out / 'datasets'}")
@@ -97,6 +105,16 @@ def cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_export(args: argparse.Namespace) -> int:
+    from lerobot_histcql.study.store import export_runs
+
+    if not (args.dir / "runs").is_dir():
+        raise SpecError(f"{args.dir}: no runs/ here; not a study folder")
+    copied = export_runs(args.dir.resolve(), args.to.resolve())
+    print(f"{len(copied)} finished runs copied to {args.to}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="lerobot-histcql-study", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
@@ -113,9 +131,14 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("--cpus-per-run", type=int, default=None, help="Ray: CPUs each run reserves")
     r.add_argument("--dataset-file", action="append", default=[], metavar="TASK=PATH",
                    help="the robomimic HDF5 file of the spec's TASK dataset, e.g. Lift=low_dim_v141.hdf5")  # fmt: skip
+    r.add_argument("--reuse", action="append", default=[], type=Path, metavar="STORE",
+                   help="take the runs finished in STORE (`export`) instead of running them")  # fmt: skip
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
     rep = sub.add_parser("report", help="tables and figures of every study in DIR")
     rep.add_argument("dir", type=Path)
+    ex = sub.add_parser("export", help="copy DIR's finished runs, without checkpoints, into a store")
+    ex.add_argument("dir", type=Path)
+    ex.add_argument("--to", type=Path, required=True, help="the store (a study folder of small files)")
     sub.add_parser("list", help="the packaged specs")
     args = p.parse_args(argv)
     try:
@@ -125,6 +148,8 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_run(args)
         if args.command == "report":
             return cmd_report(args)
+        if args.command == "export":
+            return cmd_export(args)
         for name, path in packaged_specs().items():
             print(f"{name}: {load_study(path).title}")
         return 0

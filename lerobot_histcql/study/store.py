@@ -1,0 +1,84 @@
+"""A study's finished runs without their checkpoints: small enough to commit, complete enough to report.
+
+A study spans sessions and machines; checkpoints and datasets stay where they were made, but what the
+report reads and what shows how a run went (its config, provenance, result, metrics and evaluations)
+fits in a few kilobytes per run. `export_runs` copies that from a study folder into a store, which is
+itself a study folder `lerobot-histcql-study report` can lay out; `import_runs` copies a store's runs
+into a study folder, where the runner then skips them as finished (`run --reuse STORE`).
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+from pathlib import Path
+
+from filelock import FileLock, Timeout
+
+from lerobot_histcql.study.runner import DONE
+
+# Everything of a run but its checkpoints, videos, plots and logs; `done` last, as the runner writes it.
+RUN_FILES = (
+    "run.json",
+    "provenance.json",
+    "result.json",
+    "train/summary.json",
+    "train/metrics.jsonl",
+    "eval_last/eval_info.json",
+    "eval_best/eval_info.json",
+    DONE,
+)
+
+
+def _copy_files(src: Path, dst: Path) -> None:
+    """Copy `src`'s RUN_FILES into `dst`, `done` last."""
+    for name in RUN_FILES:
+        if (src / name).is_file():
+            (dst / name).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(src / name, dst / name)
+
+
+def export_runs(study_dir: Path, store: Path) -> list[str]:
+    """Copy every finished run of `study_dir` that `store` lacks, and the specs' and demos' records.
+
+    Returns the ids of the runs copied. The spec records (`studies/*.json`) and the demos' lengths and
+    seeds (`datasets/*.json`) are copied as they are, so `report STORE` shows the same tables.
+    """
+    copied = []
+    (store / "runs").mkdir(parents=True, exist_ok=True)
+    for run_dir in sorted((study_dir / "runs").glob("*")):
+        if (run_dir / DONE).is_file() and not (store / "runs" / run_dir.name / DONE).is_file():
+            dst = store / "runs" / run_dir.name
+            tmp = dst.with_name(f".tmp-{dst.name}-{os.getpid()}")  # the store holds whole runs only
+            shutil.rmtree(tmp, ignore_errors=True)
+            _copy_files(run_dir, tmp)
+            shutil.rmtree(dst, ignore_errors=True)
+            os.replace(tmp, dst)
+            copied.append(run_dir.name)
+    for folder in ("studies", "datasets"):
+        (store / folder).mkdir(parents=True, exist_ok=True)
+        for record in (study_dir / folder).glob("*.json"):
+            shutil.copy2(record, store / folder / record.name)
+    return copied
+
+
+def import_runs(store: Path, study_dir: Path, run_ids: list[str]) -> list[str]:
+    """Copy the finished runs among `run_ids` from `store` into `study_dir`; returns the ids copied.
+
+    A run `study_dir` already finished is left alone; an unfinished one there (an interrupted training)
+    gets the stored result, unless another invocation holds it right now. Under the run's lock, with
+    `done` written last, a copy cut short is an unfinished run again.
+    """
+    copied = []
+    for run_id in run_ids:
+        stored, local = store / "runs" / run_id, study_dir / "runs" / run_id
+        if not (stored / DONE).is_file() or (local / DONE).is_file():
+            continue
+        local.mkdir(parents=True, exist_ok=True)
+        try:
+            with FileLock(str(local / ".lock"), timeout=0):
+                _copy_files(stored, local)
+        except Timeout:
+            continue  # being run elsewhere: that invocation finishes it
+        copied.append(run_id)
+    return copied
