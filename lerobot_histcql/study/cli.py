@@ -12,8 +12,8 @@ same `run` skips finished runs and resumes interrupted ones; `report` writes DIR
 `--dataset-file Lift=/data/lift/ph/low_dim_v141.hdf5` gives the robomimic file of the spec's Lift
 dataset given by path (Table 6.8's PH files), in place of any `file:` the spec names; a spec with
 such a dataset left without a file stops before anything runs, naming each task and the flag.
-`export` copies DIR's finished runs without their checkpoints into STORE (a study folder of a few
-kilobytes per run, to commit or carry to another machine); `run --reuse STORE` takes the spec's runs
+`export` copies DIR's finished runs without their checkpoints into STORE (a study folder of about
+50 KB per run, to commit or carry to another machine); `run --reuse STORE` takes the spec's runs
 finished there instead of running them again.
 """
 

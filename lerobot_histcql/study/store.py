@@ -2,7 +2,7 @@
 
 A study spans sessions and machines; checkpoints and datasets stay where they were made, but what the
 report reads and what shows how a run went (its config, provenance, result, metrics and evaluations)
-fits in a few kilobytes per run. `export_runs` copies that from a study folder into a store, which is
+fits in about 50 KB per run. `export_runs` copies that from a study folder into a store, which is
 itself a study folder `lerobot-histcql-study report` can lay out; `import_runs` copies a store's runs
 into a study folder, where the runner then skips them as finished (`run --reuse STORE`).
 """
