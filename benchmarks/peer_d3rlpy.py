@@ -419,11 +419,8 @@ def compare_table(ours: dict, peer: dict) -> str:
             return "-"
         return f"{last['success_rate']:.2f} ({last.get('successes')}/{last.get('n_episodes')})"
 
-    def num(x: Any) -> str:
-        return "-" if x is None else f"{x:.2f}"
-
     rows = [
-        ("max success (periodic)", num(ours.get("max_success")), num(peer["max_success"])),
+        ("max success (periodic)", _fmt(ours.get("max_success")), _fmt(peer["max_success"])),
         ("final success (re-eval)", final(ours), final(peer)),
     ]
     lines = [f"{'':26}{'ours':>18}{'d3rlpy':>18}"] + [f"{a:26}{b:>18}{c:>18}" for a, b, c in rows]
@@ -480,6 +477,11 @@ def main(argv: list[str] | None = None) -> None:
     from lerobot_histcql.study.runner import wilson_interval, write_json_atomic
     from lerobot_histcql.study.spec import EvalSpec
     from lerobot_histcql.training.evaluation import evaluation_start_seed
+    from lerobot_histcql.training.fast_train import is_due
+
+    def evaluates(step: int) -> bool:
+        """Our trainer's `--env_eval_freq` schedule: every `--eval-every` steps and at the end."""
+        return args.eval_every > 0 and is_due(step, args.eval_every, args.steps)
 
     ours_result = read_ours(args.compare) if args.compare else None
     data = read_dataset(args.dataset)
@@ -492,10 +494,6 @@ def main(argv: list[str] | None = None) -> None:
     ours = our_settings(args.preset)
     check_mappable(ours, args.preset)
     final_seed = EvalSpec().final_seed(args.seed)
-    eval_seeds = [
-        evaluation_start_seed(args.seed, k, args.eval_episodes)
-        for k, _ in enumerate(s for s in range(1, args.steps + 1) if _due(s, args.eval_every, args.steps))
-    ]
     args.out.parent.mkdir(parents=True, exist_ok=True)
 
     start = time.perf_counter()
@@ -518,10 +516,11 @@ def main(argv: list[str] | None = None) -> None:
             window.setdefault(k, []).append(float(v))
         if step % 50 == 0:
             progress.set_postfix(ups=f"{step / train_s:.1f}", critic=f"{losses['critic_loss']:.3g}")
-        if _due(step, args.eval_every, args.steps):
+        if evaluates(step):
             training.append({"step": step} | {k: float(np.mean(v)) for k, v in window.items()})
             window = {}
-            ev = evaluate(policy, env_cfg, args.eval_episodes, eval_seeds[len(evaluations)])
+            first_seed = evaluation_start_seed(args.seed, len(evaluations), args.eval_episodes)
+            ev = evaluate(policy, env_cfg, args.eval_episodes, first_seed)
             evaluations.append(
                 {"step": step} | {k: ev[k] for k in ("success_rate", "n_episodes", "start_seed")}
             )
@@ -584,11 +583,6 @@ def main(argv: list[str] | None = None) -> None:
     )
     if ours_result is not None:
         print(compare_table(ours_result, result))
-
-
-def _due(step: int, every: int, last: int) -> bool:
-    """Our trainer's schedule: every `every` steps and at the last one (none with every = 0)."""
-    return every > 0 and (step % every == 0 or step == last)
 
 
 def _fmt(x: float | None) -> str:

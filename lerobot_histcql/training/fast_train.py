@@ -59,7 +59,8 @@ from lerobot_histcql.training.processors import make_training_processors
 SUMMARY_FILE = "summary.json"
 
 
-def _every(step: int, freq: int, last_step: int) -> bool:
+def is_due(step: int, freq: int, last_step: int) -> bool:
+    """The trainer's schedule: every `freq` steps (none with freq 0) and at the last step."""
     return (freq > 0 and step % freq == 0) or step == last_step
 
 
@@ -177,7 +178,7 @@ class FastTrainer:
             self.update_policy()
             progress.update(1)
             record: dict = {}
-            if _every(self.step, cfg.log_freq, cfg.steps):
+            if is_due(self.step, cfg.log_freq, cfg.steps):
                 record |= self._read_window(updates_s=time.perf_counter() - window_start - other_s)
                 progress.set_postfix(
                     loss=f"{record['train/loss']:.3g}", ups=f"{record['train/updates_per_s']:.1f}"
@@ -187,16 +188,16 @@ class FastTrainer:
             if (
                 self.val_data is not None
                 and cfg.eval_steps > 0
-                and _every(self.step, cfg.eval_steps, cfg.steps)
+                and is_due(self.step, cfg.eval_steps, cfg.steps)
             ):
                 record |= self._validate()
             if (
                 self.env_evaluator is not None
                 and cfg.env_eval_freq > 0
-                and _every(self.step, cfg.env_eval_freq, cfg.steps)
+                and is_due(self.step, cfg.env_eval_freq, cfg.steps)
             ):
                 record |= self._evaluate_in_env()
-            if cfg.save_checkpoint and _every(self.step, cfg.save_freq, cfg.steps):
+            if cfg.save_checkpoint and is_due(self.step, cfg.save_freq, cfg.steps):
                 self.writer.save_step(self.step)
             if record:
                 self._write_record(record)
