@@ -254,6 +254,16 @@ def test_presets_and_overrides(tmp_path):
     assert changed.id != load_study(spec).runs()[0].id  # another setting never reuses a run
 
 
+def test_a_method_may_run_on_some_of_the_seeds(tmp_path):
+    """A search screens a candidate on one seed; its runs are the same runs as at all seeds."""
+    candidate = TINY["methods"][0] | {"name": "CQL seed 1", "seeds": [1]}
+    spec = write_spec(tmp_path / "s.yaml", methods=[TINY["methods"][0], candidate])
+    runs = load_study(spec).runs()
+    assert [r.seed for r in runs] == [0, 1]  # the candidate's seed-1 run is the first method's
+    alone = load_study(write_spec(tmp_path / "a.yaml", methods=[candidate])).runs()
+    assert [(r.seed, r.id) for r in alone] == [(1, runs[1].id)]
+
+
 @pytest.mark.parametrize(
     ("change", "message"),
     [
@@ -269,6 +279,10 @@ def test_presets_and_overrides(tmp_path):
         ),
         ({"methods": [{"policy": "cql", "preset": "gpu-huge"}]}, "unknown preset 'gpu-huge'"),
         ({"seeds": [5000]}, "past 2**32"),
+        (
+            {"methods": [{"policy": "cql", "seeds": [7]}]},
+            "methods[0].seeds: [7] must be some of the study's seeds",
+        ),
     ],
 )
 def test_bad_specs_name_file_and_key(tmp_path, change, message):
@@ -346,6 +360,11 @@ def test_read_training_falls_back_to_metrics(tmp_path):
     evaluations = [{"step": 5, "success_rate": 1.0, "n_episodes": 20, "start_seed": 0}]
     (train / "summary.json").write_text(json.dumps({"evaluations": evaluations}))
     assert read_training(train, run)["evaluations"] == evaluations
+    # A BC warm start's evaluation stays in the curve but is not the method's maximum.
+    evaluations = [{"step": 5, "success_rate": 1.0, "warm_start": True}, {"step": 10, "success_rate": 0.5}]
+    (train / "summary.json").write_text(json.dumps({"evaluations": evaluations}))
+    got = read_training(train, run)
+    assert got["evaluations"] == evaluations and got["max_success"] == 0.5
 
 
 @pytest.mark.slow

@@ -291,6 +291,37 @@ def test_fast_trainer_logs_to_wandb_when_asked(machine_dataset, tmp_path):
     assert b"eval/video" in run_log and list(logs[0].parent.glob("files/media/videos/eval/video_*.mp4"))
 
 
+def test_bc_warm_start_evaluations_count_neither_for_the_maximum_nor_for_best(machine_dataset, tmp_path):
+    """Rollouts during `bc_start_steps` measure the BC actor: logged, but the method's maximum and its
+    best checkpoint come from the evaluations after the warm start."""
+    out = tmp_path / "warm_start_run"
+    _fast(
+        machine_dataset,
+        out,
+        *TINY_CQL_EXT,
+        *ENV,
+        "--policy.bc_start_steps=4",
+        "--eval.n_episodes=1",
+        "--eval.batch_size=1",
+        "--env_eval_freq=4",
+        "--steps=8",
+        "--save_freq=4",
+        "--batch_size=16",
+    )
+    summary = json.loads((out / "summary.json").read_text())
+    during, after = summary["evaluations"]
+    assert during["step"] == 4 and during["warm_start"] is True
+    assert after["step"] == 8 and "warm_start" not in after
+    assert summary["max_success_rate"] == after["success_rate"]
+    # Without the rule the first evaluation (any success beats none yet) would have made `best`.
+    assert json.loads((out / "checkpoints" / "best" / "best.json").read_text())["step"] == 8
+    records = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
+    assert [r.get("eval/max_success_rate") for r in records if "eval/success_rate" in r] == [
+        None,
+        after["success_rate"],
+    ]
+
+
 def test_each_evaluation_has_its_own_seeds():
     from lerobot_histcql.training.evaluation import evaluation_start_seed
 

@@ -363,10 +363,12 @@ def read_training(train_dir: Path, run: RunSpec) -> dict:
         if rec.get("val/loss") is not None
     ]
     successes = [e["success_rate"] for e in evaluations]
+    # The maximum is the method's: evaluations during a BC warm start of the actor do not count.
+    method_successes = [e["success_rate"] for e in evaluations if not e.get("warm_start")]
     return {
         "evaluations": evaluations,
         "validation": validation,
-        "max_success": max(successes) if successes else summary.get("max_success_rate"),
+        "max_success": max(method_successes) if method_successes else summary.get("max_success_rate"),
         "final_periodic_success": successes[-1] if successes else None,
         "best_checkpoint": summary.get("best") or {},
         "final_record": summary.get("final") or {},

@@ -246,6 +246,7 @@ class MethodSpec:
     preset: str | None
     overrides: tuple[tuple[str, Any], ...]
     goal: str | None = None  # e.g. ">= 0.9": the report says whether the maximum success met it
+    seeds: tuple[int, ...] | None = None  # the study's seeds unless given (a search screens on fewer)
 
 
 @dataclass(frozen=True)
@@ -411,6 +412,8 @@ class Study:
         ):
             if not self._applies(point, method):
                 continue  # a method a scanned parameter does not apply to runs once, at its preset
+            if method.seeds is not None and seed not in method.seeds:
+                continue
             overrides = preset_overrides(method.preset, method.policy, self.presets)
             overrides |= dict(method.overrides)
             overrides |= {flag_of[name]: value for name, value in point}
@@ -596,12 +599,18 @@ def apply_dataset_files(study: Study, files: list[str]) -> None:
             study.datasets[i] = with_file(study.datasets[i], Path(file), f"{ROBOMIMIC_FILE_FLAG} {item}")
 
 
-def _parse_methods(path: Path, entries: Any, default_preset: str | None, known_presets: set[str]) -> list:
+def _parse_methods(
+    path: Path,
+    entries: Any,
+    default_preset: str | None,
+    known_presets: set[str],
+    study_seeds: tuple[int, ...],
+) -> list:
     if not isinstance(entries, list):
         raise SpecError(f"{path}: methods must be a list")
     out = []
     for i, entry in enumerate(entries):
-        r = _Reader(path, f"methods[{i}]", entry, {"name", "policy", "preset", "overrides", "goal"})
+        r = _Reader(path, f"methods[{i}]", entry, {"name", "policy", "preset", "overrides", "goal", "seeds"})
         policy = r.get("policy", str, check=lambda p: p in POLICY_TYPES)
         preset = r.get("preset", str, default_preset)
         if preset is not None and preset not in known_presets:
@@ -615,7 +624,15 @@ def _parse_methods(path: Path, entries: Any, default_preset: str | None, known_p
         goal = r.get("goal", str, None)
         if goal is not None:
             parse_goal(goal, r)
-        out.append(MethodSpec(r.get("name", str, policy), policy, preset, tuple(overrides.items()), goal))
+        seeds = r.get("seeds", list, None)
+        if seeds is not None and (not seeds or not set(seeds) <= set(study_seeds)):
+            raise r.fail("seeds", f"{seeds!r} must be some of the study's seeds {list(study_seeds)}")
+        name = r.get("name", str, policy)
+        out.append(
+            MethodSpec(
+                name, policy, preset, tuple(overrides.items()), goal, None if seeds is None else tuple(seeds)
+            )
+        )
     names = [m.name for m in out]
     if len(set(names)) != len(names):
         raise SpecError(f"{path}: methods have duplicate names {names}")
@@ -738,15 +755,16 @@ def load_study(
                 smoothing=fr.get("smoothing", float, 0.6, lambda s: 0.0 <= s < 1.0),
             )
         )
+    seeds = tuple(r.get("seeds", list, [0, 1, 2], lambda s: all(isinstance(x, int) and x >= 0 for x in s)))
     study = Study(
         name=r.get("name", str, path.stem),
         title=r.get("title", str, path.stem),
         thesis=r.get("thesis", str, None),
-        seeds=tuple(r.get("seeds", list, [0, 1, 2], lambda s: all(isinstance(x, int) and x >= 0 for x in s))),
+        seeds=seeds,
         steps=r.get("steps", int, check=lambda n: n > 0),
         device=r.get("device", str, "cpu"),
         datasets=_parse_datasets(path, r.get("datasets", list)),
-        methods=_parse_methods(path, methods_raw, default_preset, set(presets)),
+        methods=_parse_methods(path, methods_raw, default_preset, set(presets), seeds),
         evaluation=_parse_evaluation(path, r.get("evaluation", dict, {})),
         table=table,
         figures=figures,

@@ -64,6 +64,11 @@ def is_due(step: int, freq: int, last_step: int) -> bool:
     return (freq > 0 and step % freq == 0) or step == last_step
 
 
+def method_max_success(evaluations: list[dict]) -> float | None:
+    """The run's maximum success over its evaluations, those of a BC warm start left out."""
+    return max((e["success_rate"] for e in evaluations if not e.get("warm_start")), default=None)
+
+
 class FastTrainer:
     """One training run: `__init__` sets it up (or resumes it), `run` trains, evaluates and saves."""
 
@@ -251,16 +256,23 @@ class FastTrainer:
             "step": self.step,
             **{k: ev[k] for k in ("success_rate", "n_episodes", "start_seed", "video")},
         }
+        # During a CQL actor's BC warm start the rollouts measure BC, not the method: kept in the log,
+        # left out of the maximum and of `best`.
+        warm_start = self.step <= getattr(self.cfg.policy, "bc_start_steps", 0)
+        if warm_start:
+            entry["warm_start"] = True
         self.evaluations.append(entry)
-        max_success = max(e["success_rate"] for e in self.evaluations)
+        max_success = method_max_success(self.evaluations)
         logging.info(
             f"step {self.step}: success {ev['success_rate']:.2f} over {ev['n_episodes']} episodes from seed "
-            f"{ev['start_seed']} (max {max_success:.2f})"
+            f"{ev['start_seed']}" + (" (BC warm start)" if warm_start else f" (max {max_success:.2f})")
         )
-        self._offer_best("eval/success_rate", ev["success_rate"])
+        if not warm_start:
+            self._offer_best("eval/success_rate", ev["success_rate"])
         if self.wandb_logger is not None and ev["video"]:
             self.wandb_logger.log_video(str(self.output_dir / ev["video"]), self.step, mode="eval")
-        return {f"eval/{k}": v for k, v in ev.items()} | {"eval/max_success_rate": max_success}
+        record = {f"eval/{k}": v for k, v in ev.items()}
+        return record if max_success is None else record | {"eval/max_success_rate": max_success}
 
     def _offer_best(self, metric: str, value: float) -> None:
         if self.best.improves(metric, value):
@@ -300,7 +312,7 @@ class FastTrainer:
         summary = {
             "final": self.log.records[-1] if self.log.records else {},
             "best": self.best.info,
-            "max_success_rate": max((e["success_rate"] for e in self.evaluations), default=None),
+            "max_success_rate": method_max_success(self.evaluations),
             "evaluations": self.evaluations,
             "learning_curve": str(self._plot()),
         }
