@@ -155,6 +155,16 @@ def test_export_then_reuse_takes_the_stored_runs(tiny_study, tmp_path):
     again = study("export", str(fresh), "--to", str(store), cwd=tmp_path)
     assert "0 finished runs copied" in again.stdout
 
+    # a third seed asked for: --dry-run records the spec and lists the runs, and runs nothing
+    planned = tmp_path / "planned"
+    proc = study("run", str(write_spec(tmp_path / "tiny.yaml", seeds=[0, 1, 2])), "--out", str(planned),
+                 "--reuse", str(store), "--dry-run", cwd=tmp_path)  # fmt: skip
+    assert "2 of 3 runs finished" in proc.stdout and proc.stdout.count("to run") == 1
+    assert sorted(run_dirs(planned)) == [0, 1] and not (planned / "datasets").exists()
+    study("report", str(planned), cwd=tmp_path)
+    cell = json.loads((planned / "report" / "tiny.json").read_text())["cells"][0]
+    assert (cell["n"], cell["expected"]) == (2, 3)
+
 
 @pytest.mark.slow
 def test_resume_after_sigkill(tiny_study, tmp_path):

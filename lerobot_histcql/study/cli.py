@@ -62,7 +62,7 @@ def study_record(study: Study, runs: list) -> dict:
 
 def cmd_run(args: argparse.Namespace) -> int:
     from lerobot_histcql.study.launchers import prepare_datasets, run_local, run_ray
-    from lerobot_histcql.study.runner import provenance, write_json_atomic
+    from lerobot_histcql.study.runner import DONE, provenance, write_json_atomic
     from lerobot_histcql.study.store import import_runs
 
     study = load_study(resolve_spec(args.spec), args.set, args.preset, args.dataset_file)
@@ -74,6 +74,12 @@ def cmd_run(args: argparse.Namespace) -> int:
     for store in args.reuse:
         reused = import_runs(store.resolve(), out, [r.id for r in runs])
         print(f"{study.name}: {len(reused)} finished runs taken from {store}")
+    if args.dry_run:  # the spec is recorded, so `report` lays out what is finished of it
+        finished = [r.id for r in runs if (out / "runs" / r.id / DONE).is_file()]
+        for r in runs:
+            print(f"{'finished' if r.id in finished else 'to run  '} {r.id}")
+        print(f"{study.name}: {len(finished)} of {len(runs)} runs finished in {out}; nothing run (--dry-run)")
+        return 0
     if not study.trains:  # a data-only study (Table 6.4): record the demos, nothing to train
         prepare_datasets(study.datasets, out, args.jobs, not args.no_progress)
         print(f"{study.name}: {len(study.datasets)} datasets ready in {out / 'datasets'}")
@@ -134,6 +140,8 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("--reuse", action="append", default=[], type=Path, metavar="STORE",
                    help="take the runs finished in STORE (`export`) instead of running them")  # fmt: skip
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
+    r.add_argument("--dry-run", action="store_true",
+                   help="record the spec and list its runs, finished or not; run nothing")  # fmt: skip
     rep = sub.add_parser("report", help="tables and figures of every study in DIR")
     rep.add_argument("dir", type=Path)
     ex = sub.add_parser("export", help="copy DIR's finished runs, without checkpoints, into a store")

@@ -34,14 +34,15 @@ def _check(name: str, preset: Any, source: Path | str) -> dict:
 
 
 def _expand_cql_family(name: str, preset: dict, source: Path | str, training: dict[str, dict]) -> dict:
-    """`cql_family: <training preset>`: the CQL family's flags from that `lerobot_histcql.presets` file."""
+    """`cql_family: <training preset>`: the CQL family's flags from that `lerobot_histcql.presets` file,
+    followed by those the preset gives a CQL-family type itself."""
     family = preset.get("cql_family")
     if family is None:
         return preset
     if family not in training:
         raise ValueError(f"{source}: preset {name!r}: cql_family {family!r} is not one of {sorted(training)}")
     rest = {k: v for k, v in preset.items() if k != "cql_family"}
-    return {t: dict(training[family][t]) for t in CQL_FAMILY} | rest
+    return rest | {t: training[family][t] | rest.get(t, {}) for t in CQL_FAMILY}
 
 
 CQL_FAMILY = ("cql", "cql_ext", "cql_rnn")

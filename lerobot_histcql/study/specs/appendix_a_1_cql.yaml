@@ -7,7 +7,7 @@ title: "Appendix A, Table A.1: CQL hyperparameter scan (human OpenDoor)"
 thesis: table_a_1
 preset: cpu
 seeds: [0, 1, 2]
-steps: 10000
+steps: 20000
 datasets:
   - {task: OpenDoor-v0, demonstrator: human, num_demos: 200}
 methods:

@@ -4,7 +4,7 @@ title: "Appendix A, Table A.3: CQL-RNN hyperparameter scan (human OpenDoor)"
 thesis: table_a_3
 preset: cpu
 seeds: [0, 1, 2]
-steps: 10000
+steps: 20000
 datasets:
   - {task: OpenDoor-v0, demonstrator: human, num_demos: 200}
 methods:

@@ -7,7 +7,7 @@
 # BC beside them at the same budget.
 name: cql_cpu_search
 title: "CPU preset search: CQL on human OpenDoor, 20,000 updates"
-preset: cpu
+preset: cql_cpu                 # the CQL family's settings before the search; the study's `cpu` is the outcome
 seeds: [0, 1, 2]
 steps: 20000
 datasets:
@@ -17,7 +17,7 @@ methods:
   - {name: CQL, policy: cql, seeds: [0, 1]}
   - {name: CQL weight 5, policy: cql, seeds: [0], overrides: {policy.target_q_gap: -1.0, policy.cql_weight: 5.0}}
   - {name: CQL BC start 2000, policy: cql, goal: ">= 0.8", overrides: {policy.bc_start_steps: 2000}}
-  - {name: BC, policy: bc}
+  - {name: BC, policy: bc, preset: cpu}
 evaluation: {every: 2000, episodes: 20, final_episodes: 100}
 table: {rows: method, columns: task, metric: max_success}
 figures:

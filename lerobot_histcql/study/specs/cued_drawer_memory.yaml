@@ -1,7 +1,8 @@
 # The memory check: on CuedDrawer a cue shown for the first 5 steps says which of two drawers to
 # open, so only a policy that remembers it can succeed every time. Recurrent learners (bc_rnn with its
 # hidden state kept over the episode, cql_rnn with a recurrent actor over 24 steps) should reach
-# >= 0.9; the memoryless cql can only guess (<= 0.6). Settings from benchmarks/bench_learning.py.
+# >= 0.9; the memoryless cql can only guess (<= 0.6). Settings from benchmarks/bench_learning.py; the
+# CQL family without the `cpu` preset's BC warm start, which would take 2,000 of the 3,000 updates.
 name: cued_drawer_memory
 title: "Memory check: CuedDrawer (cue visible for 5 steps only), machine demos"
 preset: cpu
@@ -23,6 +24,7 @@ methods:
       batch_size: 64
   - name: CQL-RNN
     policy: cql_rnn
+    preset: cql_cpu
     goal: ">= 0.9"
     overrides:
       policy.sequence_length: 24
@@ -32,6 +34,6 @@ methods:
       policy.actor_rnn_hidden_dim: 64
       policy.actor_rnn_num_layers: 1
       batch_size: 64
-  - {name: CQL, policy: cql, goal: "<= 0.6", overrides: {batch_size: 64}}
+  - {name: CQL, policy: cql, preset: cql_cpu, goal: "<= 0.6", overrides: {batch_size: 64}}
 evaluation: {every: 500, episodes: 50, final_episodes: 100}
 table: {rows: method, columns: task, metric: max_success}

@@ -6,7 +6,7 @@ title: "Figure 6.2a: effect of normalizing observations in standard CQL (human O
 thesis: figure_6_2a
 preset: cpu
 seeds: [0, 1, 2]
-steps: 10000
+steps: 20000
 datasets:
   - {task: OpenDoor-v0, demonstrator: human, num_demos: 200}
 methods:

@@ -6,7 +6,7 @@ title: "Figure 6.2b: effect of the sequence length for CQL-EXT (human OpenDoor)"
 thesis: figure_6_2b
 preset: cpu
 seeds: [0, 1, 2]
-steps: 10000
+steps: 20000
 datasets:
   - {task: OpenDoor-v0, demonstrator: human, num_demos: 200}
 methods:

@@ -5,7 +5,7 @@ title: "Figure 6.3: learning curves on human gym-grasp datasets"
 thesis: figure_6_3
 preset: cpu
 seeds: [0, 1, 2]
-steps: 10000
+steps: 20000
 datasets:
   - task: [OpenDrawer-v0, OpenDoor-v0, PourCup-v0, LiftObject-v0]
     demonstrator: human

@@ -13,6 +13,7 @@ datasets:
   - {source: robomimic, task: Lift, num_demos: 200, demo_seed: 0}
 methods:
   - {name: BC-RNN, policy: bc_rnn, goal: ">= 0.8"}
-  - {name: CQL-EXT, policy: cql_ext, overrides: {policy.sequence_length: 4}}
+  # Run before the study's `cpu` preset gained its BC warm start: the CQL family as in cql_cpu.yaml.
+  - {name: CQL-EXT, policy: cql_ext, preset: cql_cpu, overrides: {policy.sequence_length: 4}}
 evaluation: {every: 2000, episodes: 20, final_episodes: 100}
 table: {rows: method, columns: task, metric: max_success}

@@ -6,7 +6,7 @@ title: "Table 6.6: additional observation types on human gym-grasp datasets (CQL
 thesis: table_6_6
 preset: cpu
 seeds: [0, 1, 2]
-steps: 10000
+steps: 20000
 datasets:
   - {label: velocity, extra_obs_types: [jointVel], task: &tasks [OpenDrawer-v0, OpenDoor-v0, PourCup-v0, LiftObject-v0], demonstrator: human, num_demos: 200}
   - {label: previous actions, extra_obs_types: [previousAction], task: *tasks, demonstrator: human, num_demos: 200}

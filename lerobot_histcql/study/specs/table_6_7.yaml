@@ -4,7 +4,7 @@ title: "Table 6.7: CQL variants on machine-generated gym-grasp datasets"
 thesis: table_6_7
 preset: cpu
 seeds: [0, 1, 2]
-steps: 10000
+steps: 20000
 datasets:
   - task: [OpenDrawer-v0, OpenDoor-v0, PourCup-v0, LiftObject-v0]
     demonstrator: machine

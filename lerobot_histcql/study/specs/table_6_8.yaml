@@ -19,13 +19,13 @@
 # Hyperparameters: CQL-EXT with sequence length 4 (thesis Table A.4), CQL-RNN as Table A.5 (sequence
 # length 4, no recurrent actor, a shared (256, 256) critic LSTM). The thesis trained 1000 epochs of 100
 # updates with 20 rollouts every 50 epochs (`--set steps=100000 --set evaluation.every=5000`); this CPU
-# budget evaluates every 2,000 of 10,000 steps.
+# budget evaluates every 2,000 of 20,000 steps, as Table 6.5.
 name: table_6_8
 title: "Table 6.8: CQL variants on robomimic PH datasets"
 thesis: table_6_8
 preset: cpu
 seeds: [0, 1, 2]
-steps: 10000
+steps: 20000
 datasets:
   - source: robomimic
     task: [Lift, Can, Square, Transport, ToolHang]
