@@ -139,7 +139,7 @@ def _cells(root: Path, study: dict, results: list[dict]) -> dict[tuple[str, str]
         res = item["result"]
         if res is None:
             continue
-        evaluations = res["evaluations"]
+        evaluations = [e for e in res["evaluations"] if not e.get("warm_start")]  # those behind the maximum
         c.evals_per_run.append(len(evaluations))
         c.episodes_per_eval |= {int(e.get("n_episodes") or 0) for e in evaluations}
         for which in ("last", "best"):
