@@ -20,7 +20,13 @@ from pathlib import Path
 
 import yaml
 
-from lerobot_histcql.study.runner import DONE, read_json, wilson_interval, write_json_atomic
+from lerobot_histcql.study.runner import (
+    DONE,
+    method_evaluations,
+    read_json,
+    wilson_interval,
+    write_json_atomic,
+)
 from lerobot_histcql.study.spec import DEMONSTRATOR_LABELS, parse_goal, scan_label
 
 THESIS_FILE = Path(__file__).with_name("thesis.yaml")
@@ -139,7 +145,7 @@ def _cells(root: Path, study: dict, results: list[dict]) -> dict[tuple[str, str]
         res = item["result"]
         if res is None:
             continue
-        evaluations = [e for e in res["evaluations"] if not e.get("warm_start")]  # those behind the maximum
+        evaluations = method_evaluations(res["evaluations"])
         c.evals_per_run.append(len(evaluations))
         c.episodes_per_eval |= {int(e.get("n_episodes") or 0) for e in evaluations}
         for which in ("last", "best"):

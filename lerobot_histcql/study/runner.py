@@ -336,6 +336,12 @@ def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float,
     return low, high
 
 
+def method_evaluations(evaluations: list[dict]) -> list[dict]:
+    """The evaluations behind a run's maximum: those the trainer marks `warm_start` (made during a BC
+    warm start of the actor) measure BC, not the method."""
+    return [e for e in evaluations if not e.get("warm_start")]
+
+
 def read_training(train_dir: Path, run: RunSpec) -> dict:
     """Evaluations, validation losses and the best checkpoint of a finished training run.
 
@@ -363,8 +369,7 @@ def read_training(train_dir: Path, run: RunSpec) -> dict:
         if rec.get("val/loss") is not None
     ]
     successes = [e["success_rate"] for e in evaluations]
-    # The maximum is the method's: evaluations during a BC warm start of the actor do not count.
-    method_successes = [e["success_rate"] for e in evaluations if not e.get("warm_start")]
+    method_successes = [e["success_rate"] for e in method_evaluations(evaluations)]
     return {
         "evaluations": evaluations,
         "validation": validation,
