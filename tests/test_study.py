@@ -401,7 +401,7 @@ def test_data_only_study_reports_demo_lengths(tiny_study, tmp_path):
     assert "- OpenDrawer's machine demos cannot be as short as the thesis'." in md
 
 
-def test_scan_report_picks_the_best_value(tmp_path):
+def test_scan_report_picks_the_best_value_and_flags_cells_that_never_succeeded(tmp_path):
     from lerobot_histcql.study.cli import study_record
     from lerobot_histcql.study.report import build_report
     from lerobot_histcql.study.runner import write_json_atomic
@@ -412,7 +412,7 @@ def test_scan_report_picks_the_best_value(tmp_path):
     )
     s = load_study(spec)
     runs = s.runs()
-    maxima = {"preset": [0.5, 0.7], "actor_lr=0.001": [0.9, 0.8], "actor_lr=0.01": [0.0, 0.1]}
+    maxima = {"preset": [0.5, 0.7], "actor_lr=0.001": [0.9, 0.8], "actor_lr=0.01": [0.0, 0.0]}
     for run in runs:
         run_dir = tmp_path / "runs" / run.id
         run_dir.mkdir(parents=True)
@@ -434,7 +434,9 @@ def test_scan_report_picks_the_best_value(tmp_path):
         "std"
     ] == pytest.approx(0.05)
     assert cells["preset"]["final"]["pooled"] == 0.5 and cells["preset"]["final"]["episodes"] == 4
+    assert cells["actor_lr=0.01"]["never_succeeded"] and not cells["preset"]["never_succeeded"]
     md = (tmp_path / "report" / "tiny.md").read_text()
+    assert md.count("<br>never succeeded") == 1 and "the zero is not a finding about the method" in md
     assert "- **actor_lr** (`--policy.actor_lr`): OpenDrawer: 0.001 (0.85 ± 0.05)" in md
     assert (tmp_path / "report" / "tiny_band.png").is_file()
 

@@ -88,7 +88,12 @@ class Cell:
     evals_per_run: list[int] = field(default_factory=list)
     episodes_per_eval: set[int] = field(default_factory=set)
     reeval: dict[str, list[dict]] = field(default_factory=lambda: {"last": [], "best": []})
-    failed: int = 0
+    max_success: list[float] = field(default_factory=list)  # per finished run, whatever the table's metric
+
+    @property
+    def never_succeeded(self) -> bool:
+        """No periodic evaluation of any finished run had a single success."""
+        return bool(self.max_success) and max(self.max_success) == 0.0
 
     def reeval_summary(self, which: str) -> dict | None:
         evals = [e for e in self.reeval[which] if e]
@@ -150,6 +155,8 @@ def _cells(root: Path, study: dict, results: list[dict]) -> dict[tuple[str, str]
         c.episodes_per_eval |= {int(e.get("n_episodes") or 0) for e in evaluations}
         for which in ("last", "best"):
             c.reeval[which].append(res.get(f"{which}_eval"))
+        if res.get("max_success") is not None:
+            c.max_success.append(res["max_success"])
         value = {
             "max_success": res.get("max_success"),
             "final_success": (res.get("last_eval") or {}).get("success_rate"),
@@ -212,6 +219,7 @@ def build_report(root: Path, study_file: Path, out: Path) -> dict:
                 "thesis_mean": th[0] if th else None,
                 "thesis_std": th[1] if th else None,
                 "goal": _goal_met(study, row, c.values),
+                "never_succeeded": c.never_succeeded,
             }
         )
     by_key = {(r["row"], r["column"]): r for r in records}
@@ -235,6 +243,8 @@ def build_report(root: Path, study_file: Path, out: Path) -> dict:
                 text += f" ({rec['mean'] / rec['thesis_mean'] - 1:+.0%})"
         if rec["goal"]:
             text += f"<br>{rec['goal']}"
+        if rec["never_succeeded"]:
+            text += "<br>never succeeded"
         return text
 
     def reeval_cell(rec: dict | None) -> str:
@@ -272,6 +282,13 @@ def build_report(root: Path, study_file: Path, out: Path) -> dict:
         *md_table(main_cell),
         "",
     ]
+    if any(r["never_succeeded"] for r in records):
+        md += [
+            "*never succeeded*: no periodic evaluation of any finished seed had a successful episode. At this "
+            "budget the preset did not learn that task with that method; the zero is not a finding about the "
+            "method.",
+            "",
+        ]
     if metric != "demo_length":
         md += [
             "Final and best checkpoint re-evaluated by `lerobot-eval` on fresh episodes (seeds from 10**9 on, "
@@ -321,6 +338,7 @@ def build_report(root: Path, study_file: Path, out: Path) -> dict:
             ["row", "column", "metric", "mean", "std", "n", "expected", "evaluations_per_run"]
             + ["episodes_per_evaluation", "final_pooled", "final_low", "final_high", "final_episodes"]
             + ["best_pooled", "best_low", "best_high", "best_episodes", "thesis_mean", "thesis_std", "goal"]
+            + ["never_succeeded"]
         )
         for r in records:
             extra = []
@@ -338,7 +356,7 @@ def build_report(root: Path, study_file: Path, out: Path) -> dict:
                     "" if r["thesis_mean"] is None else r["thesis_mean"],
                     "" if r["thesis_std"] is None else r["thesis_std"],
                 ]
-                + [r["goal"]]
+                + [r["goal"], r["never_succeeded"]]
             )
     return doc
 
