@@ -45,12 +45,15 @@ Where d3rlpy's CQL (read in `d3rlpy/algos/qlearning/torch/{cql,sac,ddpg}_impl.py
   done (its s' is not in the data); ours draws frames uniformly and masks only that frame's TD error. In
   the study's gym-grasp datasets every episode ends with done, so the two coincide.
 
-Run it with the bench venv's Python (see `bench_cql.py` for its recipe; d3rlpy never goes into .venv):
+Run it with the bench venv's Python (see `bench_cql.py` for its recipe; d3rlpy never goes into .venv),
+on a dataset the study converted; our side of the row is the `peer_d3rlpy` study spec (`cql_cpu`, no
+warm start, 20,000 updates, the preset's `steps` and this script's default):
 
+    lerobot-histcql-study run peer_d3rlpy --out DIR --jobs 2
     OMP_NUM_THREADS=1 /tmp/bench-venv/bin/python benchmarks/peer_d3rlpy.py \\
-        --dataset /work/study_out/datasets/OpenDoor_human200_demoseed0__obs-3fbcda0d --task OpenDoor-v0 \\
-        --seed 0 --out benchmarks/results/peer_d3rlpy_opendoor_seed0.json \\
-        --compare /work/study_out/runs/<OpenDoor ... __cql__seed0-...>/result.json
+        --dataset DIR/datasets/OpenDrawer_human200_demoseed0__obs-630f3c2e --task OpenDrawer-v0 \\
+        --seed 0 --out benchmarks/results/peer_d3rlpy/peer_d3rlpy_OpenDrawer_human_seed0.json \\
+        --compare DIR/runs/<OpenDrawer ... __cql__seed0-...>/result.json
 
 The JSON follows the study's result.json where they overlap (`evaluations`, `max_success`,
 `final_periodic_success`, `last_eval`, `seeds`), plus the settings, versions, wall time and updates/s.
@@ -117,6 +120,15 @@ def our_settings(preset: str) -> dict[str, Any]:
     if "batch_size" not in data:
         fail(f"preset {preset}: no batch_size")
     return defaults | (data.get("policy") or {}) | {"batch_size": int(data["batch_size"])}
+
+
+def preset_steps(preset: str) -> int:
+    from lerobot_histcql.presets import preset_path
+
+    steps = (yaml.safe_load(preset_path(preset).read_text()) or {}).get("steps")
+    if not steps:
+        fail(f"preset {preset}: no steps: pass --steps")
+    return int(steps)
 
 
 def check_mappable(ours: dict[str, Any], preset: str) -> None:
@@ -449,7 +461,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument(
         "--seed", type=int, default=0, help="run seed: d3rlpy's RNGs and the evaluations' env seeds"
     )
-    p.add_argument("--steps", type=int, default=10_000)
+    p.add_argument("--steps", type=int, help="updates (default: the preset's `steps`)")
     p.add_argument("--eval-every", type=int, default=2_000, help="0: no periodic evaluations")
     p.add_argument("--eval-episodes", type=int, default=20)
     p.add_argument("--final-episodes", type=int, default=100)
@@ -459,7 +471,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--compare", type=Path, help="our run's result.json: print ours vs d3rlpy at the end")
     args = p.parse_args(argv)
     for name in ("steps", "eval_episodes", "final_episodes"):
-        if getattr(args, name) < 1:
+        if getattr(args, name) is not None and getattr(args, name) < 1:
             p.error(f"--{name.replace('_', '-')} must be >= 1")
     if args.eval_every < 0:
         p.error("--eval-every must be >= 0")
@@ -493,6 +505,8 @@ def main(argv: list[str] | None = None) -> None:
     env_cfg = grasp_env_config(data, task)
     ours = our_settings(args.preset)
     check_mappable(ours, args.preset)
+    if args.steps is None:
+        args.steps = preset_steps(args.preset)
     final_seed = EvalSpec().final_seed(args.seed)
     args.out.parent.mkdir(parents=True, exist_ok=True)
 
