@@ -418,6 +418,7 @@ def test_scan_report_picks_the_best_value_and_flags_cells_that_never_succeeded(t
         run_dir.mkdir(parents=True)
         value = maxima[run.scan_label][run.seed]
         evaluations = [
+            {"step": 50, "success_rate": 1.0, "n_episodes": 2, "warm_start": True},  # shaded, not counted
             {"step": 100, "success_rate": value / 2, "n_episodes": 2},
             {"step": 200, "success_rate": value, "n_episodes": 2},
         ]

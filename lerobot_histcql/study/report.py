@@ -426,6 +426,15 @@ def _figures(study: dict, results: list[dict], out: Path) -> list[Path]:
         names = _ordered(sorted(panels), COLUMN_ORDER)
         fig, axes = plt.subplots(1, len(names), figsize=(4.2 * len(names), 3.4), squeeze=False, sharey=True)
         for ax, panel in zip(axes[0], names, strict=True):
+            warm_steps = [
+                e["step"]
+                for items in panels[panel].values()
+                for i in items
+                for e in i["result"]["evaluations"]
+                if e.get("warm_start")
+            ]
+            if warm_steps:  # those evaluations measure the BC actor, not the method: shade them
+                ax.axvspan(0, max(warm_steps), color="0.85", alpha=0.6, lw=0, label="BC warm start")
             for color, (group, items) in enumerate(sorted(panels[panel].items())):
                 colour = f"C{color % 10}"
                 curves = [
