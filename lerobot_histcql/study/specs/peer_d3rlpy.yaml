@@ -2,7 +2,7 @@
 # `cpu` preset's BC warm start, which d3rlpy's CQL has no counterpart for, on the human data of the two
 # tasks the study compares on. d3rlpy trains on the converted datasets these runs use (DIR/datasets/),
 # with the same settings, steps and evaluation seeds:
-#   OMP_NUM_THREADS=1 /tmp/bench-venv/bin/python benchmarks/peer_d3rlpy.py --steps 20000 \
+#   OMP_NUM_THREADS=1 /tmp/bench-venv/bin/python benchmarks/peer_d3rlpy.py \
 #     --dataset DIR/datasets/<Task>_human200_demoseed0__obs-<hash> --seed S --out <json>
 name: peer_d3rlpy
 title: "Peer row: our CQL at cql_cpu (no warm start) on human data, beside d3rlpy's"
