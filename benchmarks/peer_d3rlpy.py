@@ -102,33 +102,29 @@ def fail(message: str) -> NoReturn:
 # ---- our settings ----------------------------------------------------------------------------------
 
 
-def our_settings(preset: str) -> dict[str, Any]:
+def read_preset(preset: str) -> dict[str, Any]:
+    """One of our training presets (`lerobot_histcql/presets/<preset>.yaml`), parsed."""
+    from lerobot_histcql.presets import preset_path
+
+    try:
+        return yaml.safe_load(preset_path(preset).read_text()) or {}
+    except ValueError as e:
+        fail(str(e))
+
+
+def our_settings(preset: str, data: dict[str, Any]) -> dict[str, Any]:
     """The `cql` config's defaults with the preset's policy settings and batch size over them."""
     from lerobot_histcql.policies.cql.configuration_cql import CQLConfig
-    from lerobot_histcql.presets import preset_path
 
     defaults = {
         f.name: f.default for f in dataclasses.fields(CQLConfig) if f.default is not dataclasses.MISSING
     }
-    try:
-        data = yaml.safe_load(preset_path(preset).read_text()) or {}
-    except ValueError as e:
-        fail(str(e))
     unknown = set(data.get("policy") or {}) - set(defaults)
     if unknown:
         fail(f"preset {preset}: policy keys {sorted(unknown)} are not `cql` config fields")
     if "batch_size" not in data:
         fail(f"preset {preset}: no batch_size")
     return defaults | (data.get("policy") or {}) | {"batch_size": int(data["batch_size"])}
-
-
-def preset_steps(preset: str) -> int:
-    from lerobot_histcql.presets import preset_path
-
-    steps = (yaml.safe_load(preset_path(preset).read_text()) or {}).get("steps")
-    if not steps:
-        fail(f"preset {preset}: no steps: pass --steps")
-    return int(steps)
 
 
 def check_mappable(ours: dict[str, Any], preset: str) -> None:
@@ -503,10 +499,13 @@ def main(argv: list[str] | None = None) -> None:
     if data.task is not None and task != data.task:
         fail(f"--task {task}: the dataset was recorded in {data.task} ({args.dataset}/meta/source.json)")
     env_cfg = grasp_env_config(data, task)
-    ours = our_settings(args.preset)
+    preset = read_preset(args.preset)
+    ours = our_settings(args.preset, preset)
     check_mappable(ours, args.preset)
     if args.steps is None:
-        args.steps = preset_steps(args.preset)
+        if not preset.get("steps"):
+            fail(f"preset {args.preset}: no steps: pass --steps")
+        args.steps = int(preset["steps"])
     final_seed = EvalSpec().final_seed(args.seed)
     args.out.parent.mkdir(parents=True, exist_ok=True)
 
