@@ -27,7 +27,8 @@ Settings, ours (`cql_cpu` over `configuration_cql.py`) -> d3rlpy's `CQLConfig`:
 
 Where d3rlpy's CQL (read in `d3rlpy/algos/qlearning/torch/{cql,sac,ddpg}_impl.py`) differs from ours:
 - Backup action: d3rlpy's deterministic backup uses the policy's mean, a' = tanh(mu(s')); ours samples
-  a' ~ pi(.|s') (robomimic). Both take the minimum over the two target critics, no entropy term.
+  a' ~ pi(.|s') (robomimic) unless the preset sets `backup_action: mean`. Both take the minimum over the
+  two target critics, no entropy term.
 - Log-sum-exp: the same. 10 uniform actions divided by their density 0.5^|A|, 10 pi(.|s) and 10 pi(.|s')
   samples divided by their own densities, all scored at Q(s, .), one logsumexp over the 30, no log(3N)
   offset in either (d3rlpy's docstring writes 1/2N weights; its code does not apply them). Gap minus
@@ -88,7 +89,7 @@ EVAL_BATCH_SIZE = 10  # the study's `evaluation.batch_size`: episodes rolled out
 OUR_KEYS = (
     "actor_layer_dims", "critic_layer_dims", "critic_ensemble_n", "actor_lr", "critic_lr", "entropy_lr",
     "cql_weight_lr", "discount", "target_tau", "automatic_entropy_tuning", "target_entropy",
-    "init_entropy_weight", "bc_start_steps", "num_action_samples", "num_random_actions",
+    "init_entropy_weight", "bc_start_steps", "num_action_samples", "backup_action", "num_random_actions",
     "deterministic_backup", "min_q_weight", "target_q_gap", "cql_weight", "use_huber", "reward_source",
     "normalization_std_eps", "action_bounds", "grad_clip_norm", "batch_size",
 )  # fmt: skip

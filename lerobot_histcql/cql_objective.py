@@ -6,6 +6,7 @@ already-encoded inputs. One method per loss term, in this order: `critic_loss` (
 `cql_weight_loss` (4), `actor_loss` (5), `temperature_loss` (6):
 
   1. Bellman target, deterministic backup:  y = r + (1 - d) * gamma * min_i Q'_i(s', a'),  a' ~ pi(.|s')
+                                            (a' = tanh(mu(s')) with `backup_action="mean"`, as d3rlpy)
   2. TD error per critic:                   L_TD,i = E[(Q_i(s, a) - y)^2]   (masked where no target exists)
   3. CQL(H) gap per critic, importance-sampled log-sum-exp over N uniform, N pi(.|s) and N pi(.|s') actions:
        gap_i = E_s[ log sum_j exp(Q_i(s, a_j) - log mu(a_j|s)) ] - E_(s,a)~D[ Q_i(s, a) ]
@@ -231,7 +232,10 @@ class CQLAgent(nn.Module):
             next_mean, next_std = self.actor(self.actor_encoder(b.actor_next_obs))
             # (1) Bellman target with the target critics; robomimic takes the max over several backup
             # samples per critic (`num_action_samples` > 1), then the min over critics.
-            backup_actions, backup_log_prob = sample(next_mean, next_std, cfg.num_action_samples)
+            if cfg.backup_action == "mean":
+                backup_actions = torch.tanh(next_mean).unsqueeze(1)
+            else:
+                backup_actions, backup_log_prob = sample(next_mean, next_std, cfg.num_action_samples)
             q_next_target = self.critic_target(self.critic_target_encoder(b.critic_next_obs), backup_actions)
             q_next_target = q_next_target.max(-1).values.min(0).values
             if not cfg.deterministic_backup and cfg.num_action_samples == 1:

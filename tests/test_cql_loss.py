@@ -58,7 +58,10 @@ def _reference_terms(agent, b, seed: int) -> dict[str, torch.Tensor]:
     mean2, std2 = stats(s2)
     with torch.no_grad():
         m2, sd2 = mean2.unsqueeze(1).expand(-1, k, -1), std2.unsqueeze(1).expand(-1, k, -1)
-        a_backup, _ = draw(m2, sd2, (bsz, k, a_dim))
+        if cfg.backup_action == "mean":  # no draw: the RNG order is the same without it
+            a_backup = torch.tanh(mean2).unsqueeze(1)
+        else:
+            a_backup, _ = draw(m2, sd2, (bsz, k, a_dim))
         q_next = torch.stack(
             [q(agent.critic_target, i, s2.unsqueeze(1), a_backup).max(-1).values for i in range(e)]
         )
@@ -95,9 +98,12 @@ def _reference_terms(agent, b, seed: int) -> dict[str, torch.Tensor]:
     }
 
 
-def test_cql_loss_matches_independent_computation():
+@pytest.mark.parametrize(
+    "backup", [{"num_action_samples": 2}, {"backup_action": "mean"}], ids=["sampled-backup", "mean-backup"]
+)
+def test_cql_loss_matches_independent_computation(backup):
     torch.manual_seed(0)
-    policy = make_policy("cql", target_tau=0.3, num_action_samples=2)
+    policy = make_policy("cql", target_tau=0.3, **backup)
     _warm_up(policy)
     batch = window_batch(policy.config, batch_size=6, seed=42)
     batch["next.done"][1] = True
@@ -113,6 +119,15 @@ def test_cql_loss_matches_independent_computation():
         torch.testing.assert_close(terms[name], ref[name], rtol=1e-4, atol=1e-5, msg=name)
     # The total is a real, non-trivial number (not all parts vanishing).
     assert abs(terms["critic"].item()) > 1e-3 and abs(terms["actor"].item()) > 1e-3
+
+
+def test_mean_backup_needs_one_deterministic_action():
+    with pytest.raises(ValueError, match="num_action_samples=1"):
+        make_policy("cql", backup_action="mean", num_action_samples=4)
+    with pytest.raises(ValueError, match="deterministic_backup=true"):
+        make_policy("cql", backup_action="mean", deterministic_backup=False)
+    with pytest.raises(ValueError, match="backup_action must be one of"):
+        make_policy("cql", backup_action="max")
 
 
 def test_bellman_target_done_and_values():

@@ -243,6 +243,14 @@ def test_packaged_specs_expand(tmp_path):
     # Figure 6.3 plots Table 6.5's runs: in one study folder they are trained once
     ids = lambda n: {r.id for r in load_study(packaged_specs()[n]).runs()}  # noqa: E731
     assert ids("figure_6_3") == ids("table_6_5")
+    # the backup probe's sampled arm is Table 6.5's CQL PourCup cell; its mean arm is new
+    backup = load_study(packaged_specs()["critic_backup_pourcup"]).runs()
+    sampled = {r.id for r in backup if r.method.name == "CQL"}
+    assert (
+        len(sampled) == 3
+        and sampled <= ids("table_6_5")
+        and not ids("critic_backup_pourcup") <= ids("table_6_5")
+    )
     # a scan value equal to the preset's runs once; a scanned parameter skips the methods it excludes
     scan = load_study(packaged_specs()["appendix_a_1_cql"]).runs()
     assert sum(r.method.name == "BC" for r in scan) == 3

@@ -17,6 +17,7 @@ from lerobot.utils.constants import REWARD
 from lerobot_histcql.policies.config import HistcqlConfig
 
 REWARD_SOURCES = ("dataset", "episode_end")
+BACKUP_ACTIONS = ("sample", "mean")
 
 
 @PreTrainedConfig.register_subclass("cql")
@@ -42,6 +43,9 @@ class CQLConfig(HistcqlConfig):
         init_entropy_weight: alpha at the start (robomimic: log alpha = 0), or the fixed alpha.
         bc_start_steps: optimizer steps during which the actor maximises log pi(a_data|s) instead of Q.
         num_action_samples: next actions sampled for the TD backup (max over them per critic if > 1).
+        backup_action: the next action the TD target is evaluated at. "sample": a' ~ pi(.|s') (robomimic,
+            the thesis); "mean": a' = tanh(mu(s')), the policy's mean action (d3rlpy's CQL default), which
+            takes no samples, so it needs `num_action_samples` 1 and `deterministic_backup`.
         num_random_actions: N, the samples per proposal (uniform, pi(s), pi(s')) in the log-sum-exp.
         deterministic_backup: no entropy term in the TD target (robomimic default).
         min_q_weight: scale of the CQL gap.
@@ -75,6 +79,7 @@ class CQLConfig(HistcqlConfig):
     init_entropy_weight: float = 1.0
     bc_start_steps: int = 0
     num_action_samples: int = 1
+    backup_action: str = "sample"
     num_random_actions: int = 10
     deterministic_backup: bool = True
     min_q_weight: float = 1.0
@@ -92,6 +97,14 @@ class CQLConfig(HistcqlConfig):
         super().__post_init__()
         if self.num_action_samples < 1 or self.num_random_actions < 1:
             raise ValueError("num_action_samples and num_random_actions must be >= 1")
+        if self.backup_action not in BACKUP_ACTIONS:
+            raise ValueError(f"backup_action must be one of {BACKUP_ACTIONS}, got {self.backup_action!r}")
+        if self.backup_action == "mean" and (self.num_action_samples != 1 or not self.deterministic_backup):
+            raise ValueError(
+                "backup_action='mean' evaluates the target at one deterministic action: it needs "
+                f"num_action_samples=1 (got {self.num_action_samples}) and deterministic_backup=true "
+                f"(got {self.deterministic_backup})"
+            )
         if self.critic_ensemble_n < 1:
             raise ValueError("critic_ensemble_n must be >= 1")
         if self.reward_source not in REWARD_SOURCES:
