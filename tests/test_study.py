@@ -428,8 +428,9 @@ def test_scan_report_picks_the_best_value_and_flags_cells_that_never_succeeded(t
         evaluations = [
             {"step": 50, "success_rate": 1.0, "n_episodes": 2, "warm_start": True},  # shaded, not counted
             {"step": 100, "success_rate": value / 2, "n_episodes": 2},
+            {"step": 150, "success_rate": value / 4, "n_episodes": 2},
             {"step": 200, "success_rate": value, "n_episodes": 2},
-        ]
+        ]  # the second half of the 200 steps: steps 150 and 200
         last = {"success_rate": 0.5, "successes": 1, "n_episodes": 2, "wilson95": list(wilson_interval(1, 2))}
         write_json_atomic(
             run_dir / "result.json", {"evaluations": evaluations, "max_success": value, "last_eval": last}
@@ -444,7 +445,11 @@ def test_scan_report_picks_the_best_value_and_flags_cells_that_never_succeeded(t
     ] == pytest.approx(0.05)
     assert cells["preset"]["final"]["pooled"] == 0.5 and cells["preset"]["final"]["episodes"] == 4
     assert cells["actor_lr=0.01"]["never_succeeded"] and not cells["preset"]["never_succeeded"]
+    assert cells["actor_lr=0.001"]["second_half"] == pytest.approx(
+        {"mean": 0.53125, "std": 0.03125, "seeds": 2}
+    )
     md = (tmp_path / "report" / "tiny.md").read_text()
+    assert "| actor_lr=0.001 | 0.53 ± 0.03 |" in md  # the second-half table
     assert md.count("<br>never succeeded") == 1 and "the zero is not a finding about the method" in md
     assert "- **actor_lr** (`--policy.actor_lr`): OpenDrawer: 0.001 (0.85 ± 0.05)" in md
     assert (tmp_path / "report" / "tiny_band.png").is_file()

@@ -89,11 +89,19 @@ class Cell:
     episodes_per_eval: set[int] = field(default_factory=set)
     reeval: dict[str, list[dict]] = field(default_factory=lambda: {"last": [], "best": []})
     max_success: list[float] = field(default_factory=list)  # per finished run, whatever the table's metric
+    # per finished run: its mean success over the periodic evaluations after half its steps
+    second_half: list[float] = field(default_factory=list)
 
     @property
     def never_succeeded(self) -> bool:
         """No periodic evaluation of any finished run had a single success."""
         return bool(self.max_success) and max(self.max_success) == 0.0
+
+    def second_half_summary(self) -> dict | None:
+        if not self.second_half:
+            return None
+        mean, std = mean_std(self.second_half)
+        return {"mean": mean, "std": std, "seeds": len(self.second_half)}
 
     def reeval_summary(self, which: str) -> dict | None:
         evals = [e for e in self.reeval[which] if e]
@@ -157,6 +165,9 @@ def _cells(root: Path, study: dict, results: list[dict]) -> dict[tuple[str, str]
             c.reeval[which].append(res.get(f"{which}_eval"))
         if res.get("max_success") is not None:
             c.max_success.append(res["max_success"])
+        late = [e["success_rate"] for e in evaluations if e["step"] > item["run"]["steps"] / 2]
+        if late:
+            c.second_half.append(sum(late) / len(late))
         value = {
             "max_success": res.get("max_success"),
             "final_success": (res.get("last_eval") or {}).get("success_rate"),
@@ -220,6 +231,7 @@ def build_report(root: Path, study_file: Path, out: Path) -> dict:
                 "thesis_std": th[1] if th else None,
                 "goal": _goal_met(study, row, c.values),
                 "never_succeeded": c.never_succeeded,
+                "second_half": c.second_half_summary(),
             }
         )
     by_key = {(r["row"], r["column"]): r for r in records}
@@ -262,6 +274,10 @@ def build_report(root: Path, study_file: Path, out: Path) -> dict:
                 )
         return "<br>".join(parts)
 
+    def second_half_cell(rec: dict | None) -> str:
+        s = rec and rec["second_half"]
+        return _fmt(s["mean"], s["std"]) if s else ""
+
     def md_table(render) -> list[str]:
         header = [table["rows"]] + columns
         lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
@@ -296,6 +312,14 @@ def build_report(root: Path, study_file: Path, out: Path) -> dict:
             "Wilson interval.",
             "",
             *md_table(reeval_cell),
+            "",
+        ]
+    if any(r["second_half"] for r in records):
+        md += [
+            "Mean success over the periodic evaluations of the second half of training (after half the steps), "
+            "mean ± std over seeds: less optimistic than the maximum, less noisy than one final checkpoint.",
+            "",
+            *md_table(second_half_cell),
             "",
         ]
     if study.get("scan"):
@@ -338,7 +362,7 @@ def build_report(root: Path, study_file: Path, out: Path) -> dict:
             ["row", "column", "metric", "mean", "std", "n", "expected", "evaluations_per_run"]
             + ["episodes_per_evaluation", "final_pooled", "final_low", "final_high", "final_episodes"]
             + ["best_pooled", "best_low", "best_high", "best_episodes", "thesis_mean", "thesis_std", "goal"]
-            + ["never_succeeded"]
+            + ["never_succeeded", "second_half_mean", "second_half_std"]
         )
         for r in records:
             extra = []
@@ -357,6 +381,7 @@ def build_report(root: Path, study_file: Path, out: Path) -> dict:
                     "" if r["thesis_std"] is None else r["thesis_std"],
                 ]
                 + [r["goal"], r["never_succeeded"]]
+                + ([r["second_half"]["mean"], r["second_half"]["std"]] if r["second_half"] else ["", ""])
             )
     return doc
 
