@@ -320,6 +320,14 @@ def test_bc_warm_start_evaluations_count_neither_for_the_maximum_nor_for_best(ma
         None,
         after["success_rate"],
     ]
+    # A resumed run reads its earlier evaluations back from the log: the warm-start one stays marked.
+    config = out / "checkpoints" / "last" / "pretrained_model" / "train_config.json"
+    run_cli(
+        [str(BIN / "lerobot-histcql-train"), f"--config_path={config}", "--resume=true", "--steps=12"],
+        tmp_path,
+    )
+    resumed = json.loads((out / "summary.json").read_text())["evaluations"]
+    assert [(e["step"], e.get("warm_start", False)) for e in resumed] == [(4, True), (8, False), (12, False)]
 
 
 def test_each_evaluation_has_its_own_seeds():

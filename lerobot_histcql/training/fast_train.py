@@ -135,7 +135,7 @@ class FastTrainer:
         self.log = MetricsLog(self.output_dir / "metrics.jsonl")
         # Records after the resumed checkpoint belong to the abandoned continuation: not this run's.
         self.evaluations = [
-            _evaluation_entry(r)
+            self._evaluation_entry(r["step"], {k.removeprefix("eval/"): v for k, v in r.items()})
             for r in self.log.records
             if "eval/success_rate" in r and r["step"] <= self.step
         ]
@@ -252,15 +252,8 @@ class FastTrainer:
 
     def _evaluate_in_env(self) -> dict:
         ev = self.env_evaluator(self.policy, self.preprocessor, self.postprocessor, self.step)
-        entry = {
-            "step": self.step,
-            **{k: ev[k] for k in ("success_rate", "n_episodes", "start_seed", "video")},
-        }
-        # During a CQL actor's BC warm start the rollouts measure BC, not the method: kept in the log,
-        # left out of the maximum and of `best`.
-        warm_start = self.step <= getattr(self.cfg.policy, "bc_start_steps", 0)
-        if warm_start:
-            entry["warm_start"] = True
+        entry = self._evaluation_entry(self.step, ev)
+        warm_start = entry.get("warm_start", False)
         self.evaluations.append(entry)
         max_success = method_max_success(self.evaluations)
         logging.info(
@@ -273,6 +266,20 @@ class FastTrainer:
             self.wandb_logger.log_video(str(self.output_dir / ev["video"]), self.step, mode="eval")
         record = {f"eval/{k}": v for k, v in ev.items()}
         return record if max_success is None else record | {"eval/max_success_rate": max_success}
+
+    def _evaluation_entry(self, step: int, ev: dict) -> dict:
+        """One evaluation as the summary lists it, from a fresh one or from a logged record on resume.
+
+        During a CQL actor's BC warm start the rollouts measure BC, not the method: kept in the log,
+        left out of the maximum and of `best`. Derived from the step, so a resumed run marks them too.
+        """
+        entry = {
+            "step": step,
+            **{k: ev.get(k) for k in ("success_rate", "n_episodes", "start_seed", "video")},
+        }
+        if step <= getattr(self.cfg.policy, "bc_start_steps", 0):
+            entry["warm_start"] = True
+        return entry
 
     def _offer_best(self, metric: str, value: float) -> None:
         if self.best.improves(metric, value):
@@ -329,16 +336,6 @@ class FastTrainer:
         self.policy.push_model_to_hub(self.cfg, dataset_meta=self.dataset_meta)
         self.preprocessor.push_to_hub(self.cfg.policy.repo_id)
         self.postprocessor.push_to_hub(self.cfg.policy.repo_id)
-
-
-def _evaluation_entry(record: dict) -> dict:
-    return {
-        "step": record["step"],
-        "success_rate": record["eval/success_rate"],
-        "n_episodes": record.get("eval/n_episodes"),
-        "start_seed": record.get("eval/start_seed"),
-        "video": record.get("eval/video"),
-    }
 
 
 def _checkpoint_step(checkpoint: Path) -> int | None:
