@@ -217,7 +217,7 @@ def test_ray_launcher_local_instance(tiny_study, tmp_path):
     )
     # Ray's start-up alone can take minutes on a loaded 2-core machine: the timeout only guards a hang.
     proc = study(
-        "run", str(spec), "--out", str(out), "--launcher", "ray", "--jobs", "2", cwd=tmp_path, timeout=900
+        "run", str(spec), "--out", str(out), "--launcher", "ray", "--jobs", "2", cwd=tmp_path, timeout=1800
     )
     assert "2 finished" in proc.stdout  # other evaluation checkpoints: new runs, on the shared dataset
     assert len(list((out / "datasets").glob("*.hdf5"))) == 1
