@@ -5,7 +5,9 @@
   <option timestep="0.005555555555555556" integrator="implicitfast" cone="pyramidal" iterations="30" ls_iterations="10"/>
   <visual>
     <global offwidth="640" offheight="480"/>
-    <quality shadowsize="0"/>
+    <!-- No shadows and no multisampling: videos render in software (Mesa llvmpipe) on CPU machines,
+         where 4x multisampling more than doubles a 256 x 256 frame's cost (a PourCup step with its frame: 51-61 -> 21 ms). -->
+    <quality shadowsize="0" offsamples="0"/>
   </visual>
   <asset>
     <texture name="grid" type="2d" builtin="checker" rgb1="0.82 0.8 0.76" rgb2="0.74 0.72 0.68" width="256" height="256"/>
