@@ -74,20 +74,28 @@ class _EnsembleMLPFunction(torch.autograd.Function):
     read from its output (h > 0), so nothing else needs to be kept. Gradients are computed only for the
     inputs that ask for them (no weight gradients when the weights are detached, no input gradient at the
     first layer when the input is data).
+
+    The input is x [E, N, in], or, with `pairs` [B * K, A], the pairs [x_b, a_bk] of each of B states
+    x [E, B, Z] with its K actions. Those pairs are never built: the first layer is split as
+    x_b W_z + a_bk W_a, so the state part is computed once per state instead of once per action (for an
+    RNN critic's 256-D state and CQL's 31 actions per state, most of the critics' arithmetic).
     """
 
     @staticmethod
-    def forward(ctx, x: Tensor, *params: Tensor) -> Tensor:
+    def forward(ctx, x: Tensor, pairs: Tensor | None, *params: Tensor) -> Tensor:
         n = len(params) // 2
         weights, biases = params[:n], params[n:]
-        inputs = []
-        h = x
-        for i, (w, b) in enumerate(zip(weights, biases, strict=True)):
-            inputs.append(h)
-            h = torch.baddbmm(b, h, w)
-            if i < n - 1:
-                h.relu_()
-        ctx.save_for_backward(*inputs, *weights)
+        e, b, x_dim = x.shape
+        h = torch.baddbmm(biases[0], x, weights[0][:, :x_dim])
+        if pairs is not None:
+            k = pairs.shape[0] // b
+            h = torch.matmul(pairs, weights[0][:, x_dim:]).view(e, b, k, -1).add_(h.unsqueeze(2))
+            h = h.view(e, b * k, -1)
+        hidden = []  # the inputs of layers 1..n-1 (ReLU outputs)
+        for w, bias in zip(weights[1:], biases[1:], strict=True):
+            hidden.append(h.relu_())
+            h = torch.baddbmm(bias, h, w)
+        ctx.save_for_backward(x, pairs, *hidden, *weights)
         # Under autocast (lerobot-train --policy.use_amp=true) the backward must cast as the forward did.
         device = x.device.type
         ctx.autocast = (device, torch.is_autocast_enabled(device), torch.get_autocast_dtype(device))
@@ -101,29 +109,39 @@ class _EnsembleMLPFunction(torch.autograd.Function):
 
     @staticmethod
     def _backward(ctx, grad: Tensor) -> tuple[Tensor | None, ...]:
-        saved = ctx.saved_tensors
-        n = len(saved) // 2
-        inputs, weights = saved[:n], saved[n:]
-        needs_x, needs_w, needs_b = (
-            ctx.needs_input_grad[0],
-            ctx.needs_input_grad[1 : 1 + n],
-            ctx.needs_input_grad[1 + n :],
-        )
+        x, pairs, *saved = ctx.saved_tensors
+        n = (len(saved) + 1) // 2
+        hidden, weights = saved[: n - 1], saved[n - 1 :]
+        needs_x, needs_pairs = ctx.needs_input_grad[:2]
+        needs_w, needs_b = ctx.needs_input_grad[2 : 2 + n], ctx.needs_input_grad[2 + n :]
         grad_w: list[Tensor | None] = [None] * n
         grad_b: list[Tensor | None] = [None] * n
         g = grad  # gradient w.r.t. layer i's pre-activation output
-        for i in reversed(range(n)):
+        for i in reversed(range(1, n)):
             if needs_w[i]:
-                grad_w[i] = torch.bmm(inputs[i].transpose(1, 2), g)
+                grad_w[i] = torch.bmm(hidden[i - 1].transpose(1, 2), g)
             if needs_b[i]:
                 grad_b[i] = g.sum(1, keepdim=True)
-            if i == 0 and not needs_x:
-                g = None
-                break
             g = torch.bmm(g, weights[i].transpose(1, 2))
-            if i > 0:  # through the ReLU that produced inputs[i], in place on the fresh bmm output
-                torch.ops.aten.threshold_backward.grad_input(g, inputs[i], 0, grad_input=g)
-        return (g, *grad_w, *grad_b)
+            # through the ReLU that produced hidden[i - 1], in place on the fresh bmm output
+            torch.ops.aten.threshold_backward.grad_input(g, hidden[i - 1], 0, grad_input=g)
+        e, b, x_dim = x.shape
+        w_x, w_pairs = weights[0][:, :x_dim], weights[0][:, x_dim:]
+        grad_pairs = grad_w_pairs = None
+        if pairs is not None:
+            if needs_pairs:  # the actions are shared by the members: their gradients add up
+                grad_pairs = torch.matmul(g, w_pairs.transpose(1, 2)).sum(0)
+            if needs_w[0]:
+                grad_w_pairs = torch.matmul(pairs.t(), g)
+            g = g.view(e, b, -1, g.shape[-1]).sum(2)  # each state's part reached all of its K pairs
+        if needs_w[0]:
+            grad_w[0] = torch.bmm(x.transpose(1, 2), g)
+            if grad_w_pairs is not None:
+                grad_w[0] = torch.cat([grad_w[0], grad_w_pairs], dim=1)
+        if needs_b[0]:
+            grad_b[0] = g.sum(1, keepdim=True)
+        grad_x = torch.bmm(g, w_x.transpose(1, 2)) if needs_x else None
+        return (grad_x, grad_pairs, *grad_w, *grad_b)
 
 
 class EnsembleMLP(nn.Module):
@@ -137,11 +155,13 @@ class EnsembleMLP(nn.Module):
             EnsembleLinear(ensemble_size, a, b) for a, b in zip(dims[:-1], dims[1:], strict=True)
         )
 
-    def forward(self, x: Tensor, detach_params: bool = False) -> Tensor:
+    def forward(self, x: Tensor, pairs: Tensor | None = None, detach_params: bool = False) -> Tensor:
         """x: [E, N, in] (or [N, in], shared by all members) -> [E, N, out].
 
-        `detach_params=True` evaluates with the weights cut from the graph: gradients still flow to `x`
-        (e.g. to the actor's action) but never into the ensemble's own parameters.
+        With `pairs` [B * K, A] (K rows per state, state-major), x is B states [E, B, in - A] (or
+        [B, in - A]) and the MLP reads the B * K inputs [x_b, pairs_bk]: -> [E, B * K, out].
+        `detach_params=True` evaluates with the weights cut from the graph: gradients still flow to the
+        inputs (e.g. to the actor's action) but never into the ensemble's own parameters.
         """
         if x.dim() == 2:
             x = x.unsqueeze(0).expand(self.ensemble_size, -1, -1)
@@ -149,7 +169,7 @@ class EnsembleMLP(nn.Module):
         biases = [layer.bias for layer in self.layers]
         if detach_params:
             weights, biases = [w.detach() for w in weights], [b.detach() for b in biases]
-        return _EnsembleMLPFunction.apply(x, *weights, *biases)
+        return _EnsembleMLPFunction.apply(x, pairs, *weights, *biases)
 
 
 class CriticEnsemble(nn.Module):
@@ -166,18 +186,11 @@ class CriticEnsemble(nn.Module):
         self.net = EnsembleMLP(ensemble_size, obs_dim + action_dim, hidden_dims, 1)
 
     def forward(self, z: Tensor, actions: Tensor, detach_params: bool = False) -> Tensor:
-        e = self.ensemble_size
         single = actions.dim() == 2
         if single:
             actions = actions.unsqueeze(1)
-        b, k, _ = actions.shape
-        if z.dim() == 2:
-            z = z.unsqueeze(0).expand(e, -1, -1)
-        # Pair every state embedding with each of its K candidate actions: [E, B*K, Z + A].
-        z = z.unsqueeze(2).expand(-1, -1, k, -1)
-        a = actions.unsqueeze(0).expand(e, -1, -1, -1)
-        x = torch.cat([z, a], dim=-1).reshape(e, b * k, -1)
-        q = self.net(x, detach_params).reshape(e, b, k)
+        b, k, a = actions.shape
+        q = self.net(z, actions.reshape(b * k, a), detach_params).reshape(self.ensemble_size, b, k)
         return q[..., 0] if single else q
 
 

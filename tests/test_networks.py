@@ -9,7 +9,7 @@ import pytest
 import torch
 import torch.nn.functional as F  # noqa: N812
 
-from lerobot_histcql.networks import EnsembleMLP, _EnsembleMLPFunction
+from lerobot_histcql.networks import CriticEnsemble, EnsembleMLP, _EnsembleMLPFunction
 
 
 def reference_forward(mlp: EnsembleMLP, x: torch.Tensor, detach_params: bool) -> torch.Tensor:
@@ -51,7 +51,32 @@ def test_ensemble_mlp_gradcheck():
     mlp = EnsembleMLP(2, 4, (6, 5), 1).double()
     x = torch.randn(2, 7, 4, dtype=torch.double, requires_grad=True)
     params = [layer.weight for layer in mlp.layers] + [layer.bias for layer in mlp.layers]
-    assert torch.autograd.gradcheck(lambda x, *p: _EnsembleMLPFunction.apply(x, *p), (x, *params))
+    assert torch.autograd.gradcheck(lambda x, *p: _EnsembleMLPFunction.apply(x, None, *p), (x, *params))
+    # Three states with four actions each: the first layer split into its state and action parts.
+    states = torch.randn(2, 3, 2, dtype=torch.double, requires_grad=True)
+    pairs = torch.randn(3 * 4, 2, dtype=torch.double, requires_grad=True)
+    assert torch.autograd.gradcheck(_EnsembleMLPFunction.apply, (states, pairs, *params))
+
+
+@pytest.mark.parametrize("per_member_states", [False, True])
+@pytest.mark.parametrize("detach_params", [False, True])
+def test_critic_ensemble_matches_critics_on_concatenated_pairs(per_member_states, detach_params):
+    """Q_i(z_b, a_bk) as the critics of robomimic compute it: an MLP on the concatenation [z_b, a_bk]."""
+    torch.manual_seed(3)
+    critics = CriticEnsemble(2, 5, 3, (8, 6)).double()
+    z = torch.randn(*((2,) if per_member_states else ()), 4, 5, dtype=torch.double, requires_grad=True)
+    actions = torch.randn(4, 7, 3, dtype=torch.double, requires_grad=True)
+    q = critics(z, actions, detach_params=detach_params)
+    pairs = torch.cat(
+        [z.expand(2, -1, -1).unsqueeze(2).expand(-1, -1, 7, -1), actions.expand(2, -1, -1, -1)], -1
+    )
+    ref = reference_forward(critics.net, pairs.reshape(2, 4 * 7, 8), detach_params).reshape(2, 4, 7)
+    torch.testing.assert_close(q, ref)
+    wrt = [z, actions] + ([] if detach_params else list(critics.parameters()))
+    g = torch.randn_like(q)
+    for got, want in zip(torch.autograd.grad(q, wrt, g), torch.autograd.grad(ref, wrt, g), strict=True):
+        torch.testing.assert_close(got, want)
+    assert critics(z, actions[:, 0]).shape == (2, 4)  # one action per state
 
 
 RETENTION_PROBE = """

@@ -1,0 +1,150 @@
+"""CQL-family updates per second with the critics' state-action pairs built (baseline) or never built (ours).
+
+The critic loss evaluates each critic on B states times K = 1 + 3N actions (data, uniform, pi(s), pi(s')).
+The baseline concatenates [z_b, a_bk] for every pair and runs the MLP on [E, B * K, Z + A], as the critics
+did before; ours splits the first layer into z_b W_z + a_bk W_a (`lerobot_histcql.networks`), so the state
+part is computed once per state. The gain grows with the state embedding's width Z: 19 for plain CQL on
+OpenDoor, 38 for CQL-EXT's two-step window, 256 for CQL-RNN's recurrent critics.
+
+Setting: the study's `cpu` preset (`lerobot_histcql/presets/cql_cpu.yaml`: actor (1024, 1024), critics
+(128, 128), batch 128, 10 + 10 + 10 CQL samples), sequence length 2, OpenDoor's observation widths
+(state 12, environment 7), one thread (a study job's share of the cores). One update = the policy's
+`forward` + backward + Adam step + `update()`, on one fixed random batch; both variants time the same
+policy object in interleaved rounds.
+
+    .venv/bin/python benchmarks/bench_critic_pairs.py [--updates 20] [--rounds 5] [--policies cql cql_ext cql_rnn]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import torch
+import yaml
+from lerobot.configs import FeatureType, PolicyFeature, PreTrainedConfig
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import median, other_cpu_percent, table  # noqa: E402
+
+import lerobot_histcql.policies  # noqa: E402, F401  (registers the policy types)
+from lerobot_histcql.networks import CriticEnsemble  # noqa: E402
+from lerobot_histcql.presets import PRESET_DIR  # noqa: E402
+
+STATE_DIM, ENV_DIM, ACTION_DIM, SEQUENCE_LENGTH = 12, 7, 11, 2
+
+
+def concatenated_pairs(
+    self: CriticEnsemble, z: torch.Tensor, actions: torch.Tensor, detach_params: bool = False
+):
+    """The baseline: `CriticEnsemble.forward` with every [z_b, a_bk] pair materialised."""
+    e = self.ensemble_size
+    single = actions.dim() == 2
+    if single:
+        actions = actions.unsqueeze(1)
+    b, k, _ = actions.shape
+    if z.dim() == 2:
+        z = z.unsqueeze(0).expand(e, -1, -1)
+    z = z.unsqueeze(2).expand(-1, -1, k, -1)
+    a = actions.unsqueeze(0).expand(e, -1, -1, -1)
+    x = torch.cat([z, a], dim=-1).reshape(e, b * k, -1)
+    q = self.net(x, detach_params=detach_params).reshape(e, b, k)
+    return q[..., 0] if single else q
+
+
+def make_update(policy_type: str):
+    """One update of `policy_type` at the cpu preset on a fixed random batch, and the policy."""
+    from lerobot.policies.factory import get_policy_class
+
+    preset = yaml.safe_load((PRESET_DIR / "cql_cpu.yaml").read_text())
+    kwargs = dict(preset["policy"])
+    if policy_type != "cql":
+        kwargs["sequence_length"] = SEQUENCE_LENGTH
+    cfg = PreTrainedConfig.get_choice_class(policy_type)(
+        device="cpu",
+        input_features={
+            "observation.state": PolicyFeature(FeatureType.STATE, (STATE_DIM,)),
+            "observation.environment_state": PolicyFeature(FeatureType.ENV, (ENV_DIM,)),
+        },
+        output_features={"action": PolicyFeature(FeatureType.ACTION, (ACTION_DIM,))},
+        **kwargs,
+    )
+    policy = get_policy_class(policy_type)(cfg)
+    policy.metrics_as_floats = False
+    opt = torch.optim.Adam(policy.get_optim_params())
+    batch_size = preset["batch_size"]
+    g = torch.Generator().manual_seed(0)
+    # LeRobot's windows for the policy's delta indices (a window's length, or none for a single frame)
+    obs_t, act_t, rew_t = (
+        () if d is None else (len(d),)
+        for d in (cfg.observation_delta_indices, cfg.action_delta_indices, cfg.reward_delta_indices)
+    )
+    batch = {
+        "observation.state": torch.randn(batch_size, *obs_t, STATE_DIM, generator=g),
+        "observation.environment_state": torch.randn(batch_size, *obs_t, ENV_DIM, generator=g),
+        "action": torch.rand(batch_size, *act_t, ACTION_DIM, generator=g) * 2 - 1,
+        "next.reward": -torch.ones(batch_size, *rew_t),
+        "next.done": torch.zeros(batch_size, dtype=torch.bool),
+    }
+    for key, t in (
+        ("observation.state", obs_t),
+        ("observation.environment_state", obs_t),
+        ("action", act_t),
+        ("next.reward", rew_t),
+    ):
+        if t:
+            batch[f"{key}_is_pad"] = torch.zeros(batch_size, *t, dtype=torch.bool)
+
+    def update() -> None:
+        loss, _ = policy.forward(batch)
+        loss.backward()
+        opt.step()
+        opt.zero_grad(set_to_none=True)
+        policy.update()
+
+    return update
+
+
+def updates_per_s(update, n: int) -> float:
+    start = time.perf_counter()
+    for _ in range(n):
+        update()
+    return n / (time.perf_counter() - start)
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--updates", type=int, default=20, help="updates per timed block")
+    p.add_argument("--rounds", type=int, default=5, help="interleaved rounds (medians are reported)")
+    p.add_argument("--policies", nargs="+", default=["cql", "cql_ext", "cql_rnn"])
+    args = p.parse_args()
+    torch.set_num_threads(1)
+    ours_forward = CriticEnsemble.forward
+    rows, ratios = [], {}
+    for policy_type in args.policies:
+        update = make_update(policy_type)
+        rates: dict[str, list[float]] = {"pairs built": [], "split first layer": []}
+        for _ in range(args.rounds):
+            for name, forward in (("pairs built", concatenated_pairs), ("split first layer", ours_forward)):
+                CriticEnsemble.forward = forward
+                update()  # warm-up: first-call allocations
+                rates[name].append(updates_per_s(update, args.updates))
+        CriticEnsemble.forward = ours_forward
+        base, ours = median(rates["pairs built"]), median(rates["split first layer"])
+        paired = median(
+            [o / b for o, b in zip(rates["split first layer"], rates["pairs built"], strict=True)]
+        )
+        ratios[policy_type] = ours / base
+        rows.append([policy_type, f"{base:.1f}", f"{ours:.1f}", f"{ours / base:.2f}x", f"{paired:.2f}x"])
+    print(
+        f"updates/s, one thread, medians of {args.rounds} rounds of {args.updates} updates; "
+        f"other processes' CPU right after: {other_cpu_percent(0.5):.0f}% of a core"
+    )
+    print(table(rows, ["policy", "pairs built", "split first layer", "ratio", "paired per round"]))
+    print("ratio " + ", ".join(f"{k} {v:.2f}x" for k, v in ratios.items()))
+
+
+if __name__ == "__main__":
+    main()
