@@ -59,7 +59,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_convert.py
 	$(BIN)/python benchmarks/bench_windows.py
 	$(BIN)/python benchmarks/bench_cql.py
-	$(BIN)/python benchmarks/bench_critic_pairs.py
+	$(BIN)/python benchmarks/bench_cpu_preset.py
 	$(BIN)/python benchmarks/bench_bc_wall.py
 	$(BIN)/python benchmarks/bench_env_speed.py
 

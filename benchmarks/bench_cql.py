@@ -5,8 +5,10 @@ critics, 10 uniform + 10 current-policy + 10 next-policy samples in the log-sum-
 One update = our policy's `forward` + backward + Adam step + `update()` (what `lerobot-train` runs),
 robomimic's `CQL.train_on_batch`, or d3rlpy's `CQL.update`, each on the same random data.
 
-On the CPU, a second row times our policy with `retain_cpu_memory=False` (glibc's default malloc, which
-page-faults the update's large temporaries in again on every allocation); `--retained-others` also times
+Our optimizer is the policy's preset, as both trainers build it (PyTorch's fused Adam). On the CPU, a
+second row times our policy with `retain_cpu_memory=False` (glibc's default malloc, which
+page-faults the update's large temporaries in again on every allocation), a third with LeRobot's plain
+`adam` (one Python-level op per tensor and step); `--retained-others` also times
 robomimic and d3rlpy with the same memory retention, to show what is the allocator and what the update.
 
 Printed beside each figure: the analytic FLOP count of one update at the minimal count, the measured
@@ -95,9 +97,12 @@ def matmul_gflops(seconds: float = 2.0) -> float:
 # ---- the three implementations ----------------------------------------------------------------------
 
 
-def make_ours(device: str, compile_: bool = False, retain_cpu_memory: bool = True):
+def make_ours(device: str, compile_: bool = False, retain_cpu_memory: bool = True, fused_adam: bool = True):
+    from dataclasses import asdict
+
     import torch
     from lerobot.configs import FeatureType, PolicyFeature
+    from lerobot.optim import AdamConfig
 
     from lerobot_histcql.policies.cql.configuration_cql import CQLConfig
     from lerobot_histcql.policies.cql.modeling_cql import CQLPolicy
@@ -113,7 +118,8 @@ def make_ours(device: str, compile_: bool = False, retain_cpu_memory: bool = Tru
     )
     policy = CQLPolicy(cfg).to(device)
     policy.metrics_as_floats = False
-    opt = torch.optim.Adam(policy.get_optim_params())
+    preset = policy.config.get_optimizer_preset()
+    opt = (preset if fused_adam else AdamConfig(**asdict(preset))).build(policy.get_optim_params())
     g = torch.Generator(device=device).manual_seed(0)
     batch = {
         "observation.state": torch.randn(BATCH, 2, OBS, device=device, generator=g),
@@ -218,7 +224,7 @@ def make_d3rlpy(device: str):
 # ---- driver -------------------------------------------------------------------------------------------
 
 
-def worker(impl: str, device: str, compile_: bool, malloc: str) -> None:
+def worker(impl: str, device: str, compile_: bool, malloc: str, fused_adam: bool = True) -> None:
     """Build one implementation, then time blocks of updates on request (stdin: a count per line)."""
     import torch
 
@@ -229,7 +235,7 @@ def worker(impl: str, device: str, compile_: bool, malloc: str) -> None:
         retain_freed_cpu_memory()
     torch.manual_seed(0)
     step, sync = {
-        "ours": lambda d: make_ours(d, compile_, retain_cpu_memory=malloc == "retain"),
+        "ours": lambda d: make_ours(d, compile_, retain_cpu_memory=malloc == "retain", fused_adam=fused_adam),
         "robomimic": make_robomimic,
         "d3rlpy": make_d3rlpy,
     }[impl](device)
@@ -239,6 +245,8 @@ def worker(impl: str, device: str, compile_: bool, malloc: str) -> None:
     name = impl + (" (torch.compile)" if compile_ else "")
     if malloc != MALLOC_AS_SHIPPED[impl]:
         name += " (retained memory)" if malloc == "retain" else " (default malloc)"
+    if not fused_adam:
+        name += " (plain adam)"
     print(json.dumps({"ready": name, "threads": torch.get_num_threads()}), flush=True)
     for line in sys.stdin:
         n = int(line)
@@ -272,6 +280,7 @@ def main() -> None:
     p.add_argument("--compile", action="store_true", help="also torch.compile our update step")
     p.add_argument("--others", default=None, help="python of a venv with robomimic 0.3.0 and d3rlpy 2.8.1")
     p.add_argument("--malloc", choices=["default", "retain"], default=None, help=argparse.SUPPRESS)
+    p.add_argument("--plain-adam", action="store_true", help=argparse.SUPPRESS)
     p.add_argument(
         "--retained-others",
         action="store_true",
@@ -280,7 +289,8 @@ def main() -> None:
     args = p.parse_args()
     use_setting(args.setting)
     if args.worker is not None:
-        worker(args.worker, args.device, args.compile, args.malloc or MALLOC_AS_SHIPPED[args.worker])
+        malloc = args.malloc or MALLOC_AS_SHIPPED[args.worker]
+        worker(args.worker, args.device, args.compile, malloc, fused_adam=not args.plain_adam)
         return
 
     # The driver's own matmul probe must not leave OpenMP threads spinning into a worker's block.
@@ -289,6 +299,7 @@ def main() -> None:
     jobs = [(sys.executable, "ours", [])]
     if args.device == "cpu":  # how much of our speed is the memory retention
         jobs.append((sys.executable, "ours", ["--malloc", "default"]))
+        jobs.append((sys.executable, "ours", ["--plain-adam"]))
     if args.compile:
         jobs.append((sys.executable, "ours", ["--compile"]))
     if args.others:
@@ -355,7 +366,12 @@ def main() -> None:
         g = med[name] * flops / 1e9
         print(f"{name:<30}{med[name]:>10.2f}{g:>9.1f}{g / rate:>10.0%}{len(rs):>9d} of {len(runs[name])}")
     # Diagnostics first, the comparisons the goal names last.
-    others = ("ours (default malloc)", "robomimic (retained memory)", "d3rlpy (retained memory)")
+    others = (
+        "ours (default malloc)",
+        "ours (plain adam)",
+        "robomimic (retained memory)",
+        "d3rlpy (retained memory)",
+    )
     for other in (*others, "robomimic", "d3rlpy"):
         if "ours" in med and other in med:
             paired = [

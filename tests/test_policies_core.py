@@ -3,12 +3,16 @@ save / load with processors, and the dimension-name check."""
 
 from __future__ import annotations
 
+import copy
+from dataclasses import asdict
+
 import pytest
 import torch
 from histcql_helpers import ENV_NAMES, STATE_NAMES, make_synthetic_dataset, tiny_kwargs
 from lerobot.configs import PreTrainedConfig
 from lerobot.datasets.factory import resolve_delta_timestamps
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
+from lerobot.optim import AdamConfig
 from lerobot.policies.factory import get_policy_class, make_policy, make_pre_post_processors
 from lerobot.processor import TransitionKey
 
@@ -65,6 +69,30 @@ def test_delta_indices_of_the_defaults():
     assert get("bc")(device="cpu").observation_delta_indices is None
     for t in TYPES:
         assert get(t)(device="cpu").push_to_hub is False
+
+
+@pytest.mark.parametrize("policy_type", ["bc", "cql_rnn"])
+def test_optimizer_preset_is_fused_adam_taking_plain_adams_steps(policy_type, dataset_root):
+    """Both trainers build the policy's preset: PyTorch's fused Adam, the same update as LeRobot's `adam`."""
+    torch.manual_seed(0)
+    policy, pre, _, windows = _setup(policy_type, dataset_root)
+    preset = policy.config.get_optimizer_preset()
+    assert preset.type == "fused_adam"
+    plain_policy = copy.deepcopy(policy)
+    initial = [p.detach().clone() for p in policy.parameters()]
+    fused = preset.build(policy.get_optim_params())
+    plain = AdamConfig(**asdict(preset)).build(plain_policy.get_optim_params())
+    assert fused.defaults["fused"] and not plain.defaults["fused"]
+    batch = pre(_collate(windows, range(0, windows.num_frames, 2)))
+    for step in range(3):
+        for p, opt in ((policy, fused), (plain_policy, plain)):
+            torch.manual_seed(step)  # the same CQL action samples for both
+            p.forward(batch)[0].backward()
+            opt.step()
+            opt.zero_grad()
+    for (name, a), b in zip(policy.named_parameters(), plain_policy.parameters(), strict=True):
+        torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-6, msg=name)
+    assert any(not torch.equal(a, b) for a, b in zip(policy.parameters(), initial, strict=True))
 
 
 @pytest.mark.parametrize("policy_type", TYPES)

@@ -10,11 +10,12 @@ the env's bounds `action_bounds` to [-1, 1] (the tanh actor's range) and back by
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from typing import Any
 
+import torch
 from lerobot.configs import FeatureType, NormalizationMode, PreTrainedConfig
-from lerobot.optim import AdamConfig
+from lerobot.optim import AdamConfig, OptimizerConfig
 
 from lerobot_histcql.feature_names import (
     FEATURE_NAMES_KEY,
@@ -28,6 +29,19 @@ LOW_DIM_TYPES = (FeatureType.STATE, FeatureType.ENV)
 
 class DatasetFeatureError(ValueError):
     """The dataset lacks a feature the policy type cannot train without (the message says what to do)."""
+
+
+@OptimizerConfig.register_subclass("fused_adam")
+@dataclass
+class FusedAdamConfig(AdamConfig):
+    """LeRobot's `adam` with PyTorch's fused kernel: one pass over each parameter instead of about ten
+    elementwise ops per tensor, the same update up to float rounding. At the study's `cpu` preset on one
+    CPU thread a whole CQL-family update ran 1.08-1.13x faster (`benchmarks/bench_cpu_preset.py`)."""
+
+    def build(self, params) -> torch.optim.Optimizer:
+        kwargs = asdict(self)
+        kwargs.pop("grad_clip_norm")
+        return torch.optim.Adam(params, fused=True, **kwargs)
 
 
 @dataclass
@@ -105,9 +119,9 @@ class HistcqlConfig(PreTrainedConfig):
         if self.action_feature is None:
             raise ValueError(f"{self.type} needs an `action` output feature.")
 
-    def get_optimizer_preset(self) -> AdamConfig:
+    def get_optimizer_preset(self) -> FusedAdamConfig:
         # Learning rates live in the parameter groups of `get_optim_params`; this lr is only a default.
-        return AdamConfig(lr=self.preset_lr, weight_decay=0.0, grad_clip_norm=self.grad_clip_norm)
+        return FusedAdamConfig(lr=self.preset_lr, weight_decay=0.0, grad_clip_norm=self.grad_clip_norm)
 
     def get_scheduler_preset(self) -> None:
         return None

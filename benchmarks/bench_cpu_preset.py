@@ -1,18 +1,21 @@
-"""CQL-family updates per second with the critics' state-action pairs built (baseline) or never built (ours).
+"""CQL-family updates per second at the study's `cpu` preset: before (baseline) and after two changes.
 
-The critic loss evaluates each critic on B states times K = 1 + 3N actions (data, uniform, pi(s), pi(s')).
-The baseline concatenates [z_b, a_bk] for every pair and runs the MLP on [E, B * K, Z + A], as the critics
-did before; ours splits the first layer into z_b W_z + a_bk W_a (`lerobot_histcql.networks`), so the state
-part is computed once per state. The gain grows with the state embedding's width Z: 19 for plain CQL on
-OpenDoor, 38 for CQL-EXT's two-step window, 256 for CQL-RNN's recurrent critics.
+1. The critics' state-action pairs. The critic loss evaluates each critic on B states times K = 1 + 3N
+   actions (data, uniform, pi(s), pi(s')). Before, every pair [z_b, a_bk] was concatenated and the MLP
+   ran on [E, B * K, Z + A]; now the first layer is split into z_b W_z + a_bk W_a
+   (`lerobot_histcql.networks`), so the state part is computed once per state. The gain grows with the
+   state embedding's width Z: 19 for plain CQL on OpenDoor, 38 for CQL-EXT's two-step window, 256 for
+   CQL-RNN's recurrent critics.
+2. The optimizer: LeRobot's `adam` (PyTorch's per-tensor loop) before, the policies' `fused_adam` preset
+   (one fused pass per parameter) now.
 
-Setting: the study's `cpu` preset (`lerobot_histcql/presets/cql_cpu.yaml`: actor (1024, 1024), critics
-(128, 128), batch 128, 10 + 10 + 10 CQL samples), sequence length 2, OpenDoor's observation widths
-(state 12, environment 7), one thread (a study job's share of the cores). One update = the policy's
-`forward` + backward + Adam step + `update()`, on one fixed random batch; both variants time the same
-policy object in interleaved rounds.
+Setting: `lerobot_histcql/presets/cql_cpu.yaml` (actor (1024, 1024), critics (128, 128), batch 128,
+10 + 10 + 10 CQL samples), sequence length 2, OpenDoor's observation widths (state 12, environment 7),
+one thread (a study job's share of the cores). One update = the policy's `forward` + backward +
+optimizer step + `update()`, on one fixed random batch; the variants time copies of the same policy in
+interleaved rounds.
 
-    .venv/bin/python benchmarks/bench_critic_pairs.py [--updates 20] [--rounds 5] [--policies cql cql_ext cql_rnn]
+    .venv/bin/python benchmarks/bench_cpu_preset.py [--updates 20] [--rounds 5] [--policies cql cql_ext cql_rnn]
 """
 
 from __future__ import annotations
@@ -20,11 +23,13 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from dataclasses import asdict
 from pathlib import Path
 
 import torch
 import yaml
 from lerobot.configs import FeatureType, PolicyFeature, PreTrainedConfig
+from lerobot.optim import AdamConfig
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import median, other_cpu_percent, table  # noqa: E402
@@ -54,8 +59,9 @@ def concatenated_pairs(
     return q[..., 0] if single else q
 
 
-def make_update(policy_type: str):
-    """One update of `policy_type` at the cpu preset on a fixed random batch, and the policy."""
+def make_update(policy_type: str, fused_adam: bool):
+    """One update of `policy_type` at the cpu preset on a fixed random batch (seeded: every call of this
+    function builds the same policy)."""
     from lerobot.policies.factory import get_policy_class
 
     preset = yaml.safe_load((PRESET_DIR / "cql_cpu.yaml").read_text())
@@ -71,9 +77,11 @@ def make_update(policy_type: str):
         output_features={"action": PolicyFeature(FeatureType.ACTION, (ACTION_DIM,))},
         **kwargs,
     )
+    torch.manual_seed(0)
     policy = get_policy_class(policy_type)(cfg)
     policy.metrics_as_floats = False
-    opt = torch.optim.Adam(policy.get_optim_params())
+    adam = policy.config.get_optimizer_preset()  # what both trainers build
+    opt = (adam if fused_adam else AdamConfig(**asdict(adam))).build(policy.get_optim_params())
     batch_size = preset["batch_size"]
     g = torch.Generator().manual_seed(0)
     # LeRobot's windows for the policy's delta indices (a window's length, or none for a single frame)
@@ -114,6 +122,14 @@ def updates_per_s(update, n: int) -> float:
     return n / (time.perf_counter() - start)
 
 
+# (critic evaluation, optimizer) of each variant; the first is the baseline, the last ours
+VARIANTS = {
+    "before": (concatenated_pairs, False),
+    "split first layer": (CriticEnsemble.forward, False),
+    "+ fused adam (now)": (CriticEnsemble.forward, True),
+}
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--updates", type=int, default=20, help="updates per timed block")
@@ -121,29 +137,29 @@ def main() -> None:
     p.add_argument("--policies", nargs="+", default=["cql", "cql_ext", "cql_rnn"])
     args = p.parse_args()
     torch.set_num_threads(1)
-    ours_forward = CriticEnsemble.forward
+    names = list(VARIANTS)
     rows, ratios = [], {}
     for policy_type in args.policies:
-        update = make_update(policy_type)
-        rates: dict[str, list[float]] = {"pairs built": [], "split first layer": []}
+        updates = {name: make_update(policy_type, fused) for name, (_, fused) in VARIANTS.items()}
+        rates: dict[str, list[float]] = {name: [] for name in names}
         for _ in range(args.rounds):
-            for name, forward in (("pairs built", concatenated_pairs), ("split first layer", ours_forward)):
+            for name, (forward, _) in VARIANTS.items():
                 CriticEnsemble.forward = forward
-                update()  # warm-up: first-call allocations
-                rates[name].append(updates_per_s(update, args.updates))
-        CriticEnsemble.forward = ours_forward
-        base, ours = median(rates["pairs built"]), median(rates["split first layer"])
-        paired = median(
-            [o / b for o, b in zip(rates["split first layer"], rates["pairs built"], strict=True)]
+                updates[name]()  # warm-up: first-call allocations
+                rates[name].append(updates_per_s(updates[name], args.updates))
+        CriticEnsemble.forward = VARIANTS[names[-1]][0]
+        med = {name: median(r) for name, r in rates.items()}
+        paired = median([o / b for o, b in zip(rates[names[-1]], rates[names[0]], strict=True)])
+        ratios[policy_type] = med[names[-1]] / med[names[0]]
+        rows.append(
+            [policy_type, *(f"{med[n]:.1f}" for n in names), f"{ratios[policy_type]:.2f}x", f"{paired:.2f}x"]
         )
-        ratios[policy_type] = ours / base
-        rows.append([policy_type, f"{base:.1f}", f"{ours:.1f}", f"{ours / base:.2f}x", f"{paired:.2f}x"])
     print(
         f"updates/s, one thread, medians of {args.rounds} rounds of {args.updates} updates; "
         f"other processes' CPU right after: {other_cpu_percent(0.5):.0f}% of a core"
     )
-    print(table(rows, ["policy", "pairs built", "split first layer", "ratio", "paired per round"]))
-    print("ratio " + ", ".join(f"{k} {v:.2f}x" for k, v in ratios.items()))
+    print(table(rows, ["policy", *names, "now / before", "paired per round"]))
+    print("ratio now / before: " + ", ".join(f"{k} {v:.2f}x" for k, v in ratios.items()))
 
 
 if __name__ == "__main__":
