@@ -6,7 +6,8 @@
   <visual>
     <global offwidth="640" offheight="480"/>
     <!-- No shadows and no multisampling: videos render in software (Mesa llvmpipe) on CPU machines,
-         where 4x multisampling more than doubles a 256 x 256 frame's cost (a PourCup step with its frame: 51-61 -> 21 ms). -->
+         where 4x multisampling more than doubles a 256 x 256 frame's cost (a PourCup step with
+         its frame: 51-61 -> 21 ms). -->
     <quality shadowsize="0" offsamples="0"/>
   </visual>
   <asset>
