@@ -1,4 +1,4 @@
-"""CQL-family updates per second at the study's `cpu` preset: before (baseline) and after two changes.
+"""CQL-family updates per second at the study's `cpu` preset: before (baseline) and after three changes.
 
 1. The critics' state-action pairs. The critic loss evaluates each critic on B states times K = 1 + 3N
    actions (data, uniform, pi(s), pi(s')). Before, every pair [z_b, a_bk] was concatenated and the MLP
@@ -8,6 +8,11 @@
    CQL-RNN's recurrent critics.
 2. The optimizer: LeRobot's `adam` (PyTorch's per-tensor loop) before, the policies' `fused_adam` preset
    (one fused pass per parameter) now.
+3. Denormal floats (`flush_denormal`, on by default on CPU). A freshly initialised policy has none, so
+   changes 1-2 are timed at initialisation; this one is timed on a policy first trained for
+   `--trained-updates` on the same fixed batch. By then the critics' values have spread out, the
+   log-sum-exp's softmax weights over the 31 actions underflow (below 1.2e-38) and, without flushing, the
+   critics' backward matmuls meet denormal inputs, which x86 handles in microcode.
 
 Setting: `lerobot_histcql/presets/cql_cpu.yaml` (actor (1024, 1024), critics (128, 128), batch 128,
 10 + 10 + 10 CQL samples), sequence length 2, OpenDoor's observation widths (state 12, environment 7),
@@ -15,7 +20,8 @@ one thread (a study job's share of the cores). One update = the policy's `forwar
 optimizer step + `update()`, on one fixed random batch; the variants time copies of the same policy in
 interleaved rounds.
 
-    .venv/bin/python benchmarks/bench_cpu_preset.py [--updates 20] [--rounds 5] [--policies cql cql_ext cql_rnn]
+    .venv/bin/python benchmarks/bench_cpu_preset.py [--updates 20] [--rounds 5] [--trained-updates 2500]
+        [--policies cql cql_ext cql_rnn]
 """
 
 from __future__ import annotations
@@ -130,11 +136,30 @@ VARIANTS = {
 }
 
 
+def trained_flush_rates(policy_type: str, trained_updates: int, n: int, rounds: int) -> dict[bool, float]:
+    """Median updates/s with denormal flushing off and on, after `trained_updates` updates."""
+    update = make_update(policy_type, fused_adam=True)
+    torch.set_flush_denormal(True)  # train quickly to the state where denormals appear
+    for _ in range(trained_updates):
+        update()
+    rates: dict[bool, list[float]] = {False: [], True: []}
+    for _ in range(rounds):
+        for flush in rates:
+            torch.set_flush_denormal(flush)
+            update()
+            rates[flush].append(updates_per_s(update, n))
+    torch.set_flush_denormal(True)
+    return {flush: median(r) for flush, r in rates.items()}
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--updates", type=int, default=20, help="updates per timed block")
     p.add_argument("--rounds", type=int, default=5, help="interleaved rounds (medians are reported)")
     p.add_argument("--policies", nargs="+", default=["cql", "cql_ext", "cql_rnn"])
+    p.add_argument(
+        "--trained-updates", type=int, default=2500, help="updates before timing flush_denormal (0: skip)"
+    )
     args = p.parse_args()
     torch.set_num_threads(1)
     names = list(VARIANTS)
@@ -159,7 +184,25 @@ def main() -> None:
         f"other processes' CPU right after: {other_cpu_percent(0.5):.0f}% of a core"
     )
     print(table(rows, ["policy", *names, "now / before", "paired per round"]))
+    flush_ratios = {}
+    if args.trained_updates > 0:
+        rows = []
+        for policy_type in args.policies:
+            rate = trained_flush_rates(policy_type, args.trained_updates, args.updates, args.rounds)
+            flush_ratios[policy_type] = rate[True] / rate[False]
+            rows.append(
+                [policy_type, f"{rate[False]:.1f}", f"{rate[True]:.1f}", f"{flush_ratios[policy_type]:.2f}x"]
+            )
+        print(
+            f"\nafter {args.trained_updates} updates on the fixed batch (ours, medians of {args.rounds} rounds)"
+        )
+        print(table(rows, ["policy", "denormals kept", "flush_denormal (now)", "ratio"]))
     print("ratio now / before: " + ", ".join(f"{k} {v:.2f}x" for k, v in ratios.items()))
+    if flush_ratios:
+        print(
+            "ratio flush_denormal / kept, trained: "
+            + ", ".join(f"{k} {v:.2f}x" for k, v in flush_ratios.items())
+        )
 
 
 if __name__ == "__main__":

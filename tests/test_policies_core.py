@@ -4,7 +4,10 @@ save / load with processors, and the dimension-name check."""
 from __future__ import annotations
 
 import copy
+import subprocess
+import sys
 from dataclasses import asdict
+from pathlib import Path
 
 import pytest
 import torch
@@ -125,6 +128,26 @@ def test_training_step_and_action(policy_type, dataset_root):
     assert action.shape == (1, 4)
     # The policy acts in [-1, 1], which is the env's action range (`action_bounds`), not the dataset's.
     torch.testing.assert_close(action, raw.cpu())
+
+
+DENORMAL_PROBE = """
+import sys, torch
+sys.path.insert(0, sys.argv[1])
+from histcql_helpers import make_policy
+make_policy("cql_ext", flush_denormal=sys.argv[2] == "true")
+print((torch.tensor([1e-39]) * 1.0).item())  # 1e-39 is a denormal float32
+"""
+
+
+@pytest.mark.parametrize("flush", ["true", "false"])
+def test_cql_policy_on_cpu_flushes_denormals_unless_told_not_to(flush):
+    """The log-sum-exp's underflowing weights made a trained CQL-EXT update 2.2x slower (`flush_denormal`)."""
+    tests_dir = str(Path(__file__).parent)
+    out = subprocess.run(
+        [sys.executable, "-c", DENORMAL_PROBE, tests_dir, flush], capture_output=True, text=True, check=True
+    )
+    value = float(out.stdout.split()[-1])
+    assert (value == 0.0) if flush == "true" else (value > 0.0)
 
 
 def test_cql_rnn_step_inputs_zero_before_the_episode_start(dataset_root):

@@ -63,6 +63,11 @@ class CQLConfig(HistcqlConfig):
         retain_cpu_memory: on a CPU device, make glibc keep freed memory for reuse (see
             `lerobot_histcql.cpu_memory`): the update's large temporaries otherwise page-fault on every
             allocation. It holds the process at its peak heap size.
+        flush_denormal: on a CPU device, treat denormal floats (below 1.2e-38) as zero in this process
+            (`torch.set_flush_denormal`). Once the critics' values spread out, the log-sum-exp's softmax
+            over the sampled actions underflows (exp(-88) and below) and the critics' backward matmuls
+            meet denormal inputs, which x86 handles in microcode: a trained CQL-EXT update ran 2.2x slower
+            without this (`benchmarks/bench_cpu_preset.py`). Values that small change no result.
     """
 
     actor_layer_dims: tuple[int, ...] = (256, 512, 256)
@@ -92,6 +97,7 @@ class CQLConfig(HistcqlConfig):
     actor_mean_limits: tuple[float, float] = (-9.0, 9.0)
     reward_source: str = "dataset"
     retain_cpu_memory: bool = True
+    flush_denormal: bool = True
 
     def __post_init__(self) -> None:
         super().__post_init__()

@@ -34,8 +34,11 @@ class CQLPolicy(HistcqlModelCardMixin, PreTrainedPolicy):
         super().__init__(config)
         config.validate_features()
         self.config: CQLConfig = config
-        if config.retain_cpu_memory and str(config.device).startswith("cpu"):
+        on_cpu = str(config.device).startswith("cpu")
+        if config.retain_cpu_memory and on_cpu:
             retain_freed_cpu_memory()
+        if config.flush_denormal and on_cpu:
+            torch.set_flush_denormal(True)
         self.obs_keys = config.observation_keys
         actor_encoder, critic_encoder = self._make_encoders()
         self.agent = CQLAgent(config, actor_encoder, critic_encoder, config.action_dim)
