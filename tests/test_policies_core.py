@@ -141,7 +141,7 @@ print((torch.tensor([1e-39]) * 1.0).item())  # 1e-39 is a denormal float32
 
 @pytest.mark.parametrize("flush", ["true", "false"])
 def test_cql_policy_on_cpu_flushes_denormals_unless_told_not_to(flush):
-    """The log-sum-exp's underflowing weights made a trained CQL-EXT update 2.2x slower (`flush_denormal`)."""
+    """The log-sum-exp's underflowing weights halved a trained CQL-EXT update's rate (`flush_denormal`)."""
     tests_dir = str(Path(__file__).parent)
     out = subprocess.run(
         [sys.executable, "-c", DENORMAL_PROBE, tests_dir, flush], capture_output=True, text=True, check=True

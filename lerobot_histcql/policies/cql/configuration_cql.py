@@ -66,8 +66,8 @@ class CQLConfig(HistcqlConfig):
         flush_denormal: on a CPU device, treat denormal floats (below 1.2e-38) as zero in this process
             (`torch.set_flush_denormal`). Once the critics' values spread out, the log-sum-exp's softmax
             over the sampled actions underflows (exp(-88) and below) and the critics' backward matmuls
-            meet denormal inputs, which x86 handles in microcode: a trained CQL-EXT update ran 2.2x slower
-            without this (`benchmarks/bench_cpu_preset.py`). Values that small change no result.
+            meet denormal inputs, which x86 handles in microcode: a trained CQL-EXT update ran at less than
+            half the rate without this (`benchmarks/bench_cpu_preset.py`). Only values below 1.2e-38 change.
     """
 
     actor_layer_dims: tuple[int, ...] = (256, 512, 256)
