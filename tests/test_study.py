@@ -15,6 +15,8 @@ import subprocess
 import time
 from pathlib import Path
 
+import h5py
+import numpy as np
 import psutil
 import pytest
 import yaml
@@ -22,7 +24,7 @@ from helpers import cli_env, console_script, run_cli
 
 from lerobot_histcql.study.cli import packaged_specs
 from lerobot_histcql.study.report import parse_pm, smooth, thesis_numbers
-from lerobot_histcql.study.runner import read_training, wilson_interval
+from lerobot_histcql.study.runner import demo_record, read_training, wilson_interval
 from lerobot_histcql.study.spec import SpecError, load_study
 
 TINY = {
@@ -90,7 +92,7 @@ def test_tiny_study_runs_and_reports(tiny_study):
         assert config["seeds"]["final_eval_start_seed"] == 10**9 + 1_000_000 * seed
         assert any(f"--seed={10**9 + 1_000_000 * seed}" == a for a in config["commands"]["eval_last"])
         prov = json.loads((run / "provenance.json").read_text())
-        assert prov["versions"]["lerobot"].startswith("0.6") and "revision" in prov["git"]
+        assert prov["versions"]["lerobot"].startswith("0.6") and "revision" in prov["git"] and prov["cpu"]
         result = json.loads((run / "result.json").read_text())
         assert [e["step"] for e in result["evaluations"]] == [100, 200]
         assert result["max_success"] == max(e["success_rate"] for e in result["evaluations"])
@@ -105,6 +107,8 @@ def test_tiny_study_runs_and_reports(tiny_study):
     assert len(list((tiny_study / "datasets").glob("*.hdf5"))) == 1
     demos = json.loads(next((tiny_study / "datasets").glob("*.json")).read_text())
     assert len(demos["lengths"]) == 4 and min(demos["seeds"]) >= 2**40
+    for run in runs.values():  # each run names the recording it trained on
+        assert json.loads((run / "result.json").read_text())["seeds"]["demos_sha256"] == demos["sha256"]
 
     proc = study("report", str(tiny_study), cwd=tiny_study)
     report = tiny_study / "report"
@@ -164,6 +168,30 @@ def test_export_then_reuse_takes_the_stored_runs(tiny_study, tmp_path):
     study("report", str(planned), cwd=tmp_path)
     cell = json.loads((planned / "report" / "tiny.json").read_text())["cells"][0]
     assert (cell["n"], cell["expected"]) == (2, 3)
+
+
+@pytest.mark.slow
+def test_another_recording_of_the_demos_goes_beside_the_stored_one(tiny_study, tmp_path):
+    (hdf5,) = (tiny_study / "datasets").glob("*.hdf5")
+    recorded = json.loads(hdf5.with_suffix(".json").read_text())
+    assert demo_record(hdf5) == {k: recorded[k] for k in ("lengths", "seeds", "sha256")}
+    # the same demos, one action different in its last bits, as another CPU may record them
+    other = shutil.copytree(tiny_study, tmp_path / "other_machine", ignore=shutil.ignore_patterns("runs"))
+    (other / "runs").mkdir()
+    with h5py.File(other / "datasets" / hdf5.name, "r+") as f:
+        f["data/demo_0/actions"][0, 0] = np.nextafter(f["data/demo_0/actions"][0, 0], 2.0)
+    changed = demo_record(other / "datasets" / hdf5.name)
+    assert changed["lengths"] == recorded["lengths"] and changed["sha256"] != recorded["sha256"]
+    (other / "datasets" / hdf5.with_suffix(".json").name).write_text(json.dumps(recorded | changed))
+
+    store = tmp_path / "store"
+    study("export", str(tiny_study), "--to", str(store), cwd=tmp_path)
+    study("export", str(other), "--to", str(store), cwd=tmp_path)
+    kept = json.loads((store / "datasets" / hdf5.with_suffix(".json").name).read_text())
+    beside = json.loads((store / "datasets" / f"{hdf5.stem}@{changed['sha256'][:8]}.json").read_text())
+    assert kept["sha256"] == recorded["sha256"] and beside["sha256"] == changed["sha256"]
+    study("export", str(tiny_study), "--to", str(store), cwd=tmp_path)  # the same recording again
+    assert len(list((store / "datasets").glob("*.json"))) == 2
 
 
 @pytest.mark.slow

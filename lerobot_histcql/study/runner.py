@@ -3,12 +3,13 @@
 Layout of a study folder:
 
     datasets/<demos_id>.hdf5, .json     recorded demos (`lerobot-histcql-demos`, or
-                                        `lerobot-histcql-robomimic-demos`), their lengths and seeds;
+                                        `lerobot-histcql-robomimic-demos`), their lengths, seeds and
+                                        SHA-256 (`demo_record`);
                                         a robomimic file given by path is read where it lies (only
                                         the .json: its path, size, SHA-256 and demo lengths)
     datasets/<dataset_id>/              the LeRobotDataset (`lerobot-histcql-convert teleop|robomimic`)
     runs/<run_id>/run.json              resolved config: dataset, method, flags, commands, seeds
-    runs/<run_id>/provenance.json       package versions, git revision, host
+    runs/<run_id>/provenance.json       package versions, git revision, host, CPU
     runs/<run_id>/train/                `lerobot-histcql-train` output (metrics.jsonl, summary.json, checkpoints)
     runs/<run_id>/eval_<last|best>/     `lerobot-eval` output (eval_info.json)
     runs/<run_id>/result.json           what the report reads; then `done`, written last
@@ -23,9 +24,11 @@ checkpoint (`--resume=true`), and an evaluation without its `eval_info.json` is 
 from __future__ import annotations
 
 import ctypes
+import hashlib
 import json
 import math
 import os
+import platform
 import shutil
 import signal
 import socket
@@ -103,6 +106,17 @@ def run_command(args: list[str], log: Path, threads: int | None, what: str) -> N
         )
 
 
+def _cpu_model() -> str:
+    """The CPU's model name (demos and training differ in their last bits across CPUs)."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
 def provenance() -> dict:
     versions = {}
     for dist in VERSIONED:
@@ -128,6 +142,7 @@ def provenance() -> dict:
         "git": git,
         "python": sys.version.split()[0],
         "host": socket.gethostname(),
+        "cpu": _cpu_model(),
         "time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }
 
@@ -135,15 +150,30 @@ def provenance() -> dict:
 # ---- datasets ---------------------------------------------------------------------------------------
 
 
-def _demo_lengths_and_seeds(hdf5: Path) -> dict:
+def demo_record(hdf5: Path) -> dict:
+    """The demos' lengths, episode seeds and a SHA-256 over their arrays (`sha256`).
+
+    The same recording command can record other demos on another CPU: floating point differs there
+    in its last bits, and a marginal grasp may then fail or take longer (seen on LiftObject's machine
+    demos). Each run keeps the digest of the demos it trained on, so such recordings are told apart.
+    """
     import h5py
+
+    digest = hashlib.sha256()
+
+    def add(name: str, node) -> None:
+        if isinstance(node, h5py.Dataset):
+            digest.update(name.encode())
+            digest.update(node[()].tobytes())
 
     with h5py.File(hdf5, "r") as f:
         demos = sorted((k for k in f["data"] if k.startswith("demo_")), key=lambda k: int(k.split("_")[-1]))
         lengths = [int(f["data"][d].attrs["num_samples"]) for d in demos]
         # gym-grasp demos store their episode seed; robomimic's files do not
         seeds = [int(f["data"][d].attrs["seed"]) if "seed" in f["data"][d].attrs else None for d in demos]
-    return {"lengths": lengths, "seeds": seeds}
+        for d in demos:
+            f["data"][d].visititems(lambda name, node, d=d: add(f"{d}/{name}", node))
+    return {"lengths": lengths, "seeds": seeds, "sha256": digest.hexdigest()}
 
 
 def _demo_command(ds: DatasetSpec | RobomimicDatasetSpec, demos: Path) -> list[str]:
@@ -194,7 +224,7 @@ def prepare_dataset(ds: DatasetSpec | RobomimicDatasetSpec, root: Path, threads:
                 args = None if given else _demo_command(ds, demos)
                 if args is not None:
                     run_command(args, logs / f"{ds.demos_id}.log", threads, f"demos {ds.demos_id}")
-                info = _demo_lengths_and_seeds(demos) | {"dataset": ds.to_dict(), "command": args}
+                info = demo_record(demos) | {"dataset": ds.to_dict(), "command": args}
                 write_json_atomic(datasets / f"{ds.demos_id}.json", info)
         tmp = datasets / f".tmp-{ds.dataset_id}-{os.getpid()}"
         shutil.rmtree(tmp, ignore_errors=True)
@@ -410,6 +440,7 @@ def execute_run(run: RunSpec, root: Path, threads: int | None, prov: dict) -> di
                 "train": run.seed,
                 "demo_seed": run.dataset.demo_seed,
                 "demo_episode_seeds": f"datasets/{run.dataset.demos_id}.json",
+                "demos_sha256": read_json(root / "datasets" / f"{run.dataset.demos_id}.json").get("sha256"),
                 "final_eval_start_seed": run.evaluation.final_seed(run.seed),
                 "final_eval_episodes": run.evaluation.final_episodes,
             },

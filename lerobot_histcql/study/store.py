@@ -9,6 +9,7 @@ into a study folder, where the runner then skips them as finished (`run --reuse 
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 from pathlib import Path
@@ -41,8 +42,11 @@ def _copy_files(src: Path, dst: Path) -> None:
 def export_runs(study_dir: Path, store: Path) -> list[str]:
     """Copy every finished run of `study_dir` that `store` lacks, and the specs' and demos' records.
 
-    Returns the ids of the runs copied. The spec records (`studies/*.json`) and the demos' lengths and
-    seeds (`datasets/*.json`) are copied as they are, so `report STORE` shows the same tables.
+    Returns the ids of the runs copied. The spec records (`studies/*.json`) are copied as they are, so
+    `report STORE` shows the same tables. A demos record (`datasets/<demos_id>.json`: lengths, seeds,
+    SHA-256) never replaces the store's: another machine's recording of the same demos that differs
+    from it goes beside it, as `<demos_id>@<first 8 of its SHA-256>.json`, the name its runs'
+    `demos_sha256` leads to.
     """
     copied = []
     (store / "runs").mkdir(parents=True, exist_ok=True)
@@ -55,11 +59,22 @@ def export_runs(study_dir: Path, store: Path) -> list[str]:
             shutil.rmtree(dst, ignore_errors=True)
             os.replace(tmp, dst)
             copied.append(run_dir.name)
-    for folder in ("studies", "datasets"):
-        (store / folder).mkdir(parents=True, exist_ok=True)
-        for record in (study_dir / folder).glob("*.json"):
-            shutil.copy2(record, store / folder / record.name)
+    (store / "studies").mkdir(parents=True, exist_ok=True)
+    for record in (study_dir / "studies").glob("*.json"):
+        shutil.copy2(record, store / "studies" / record.name)
+    (store / "datasets").mkdir(parents=True, exist_ok=True)
+    for record in (study_dir / "datasets").glob("*.json"):
+        stored = store / "datasets" / record.name
+        if stored.is_file() and _recording(stored) != _recording(record):
+            stored = stored.with_name(f"{record.stem}@{(_recording(record)[2] or 'unknown')[:8]}.json")
+        shutil.copy2(record, stored)
     return copied
+
+
+def _recording(record: Path) -> tuple:
+    """What identifies a recording of demos: their lengths, episode seeds and digest."""
+    info = json.loads(record.read_text())
+    return info.get("lengths"), info.get("seeds"), info.get("sha256")
 
 
 def import_runs(store: Path, study_dir: Path, run_ids: list[str]) -> list[str]:
