@@ -460,9 +460,11 @@ def test_scan_report_picks_the_best_value_and_flags_cells_that_never_succeeded(t
             {"step": 200, "success_rate": value, "n_episodes": 2},
         ]  # the second half of the 200 steps: steps 150 and 200
         last = {"success_rate": 0.5, "successes": 1, "n_episodes": 2, "wilson95": list(wilson_interval(1, 2))}
-        write_json_atomic(
-            run_dir / "result.json", {"evaluations": evaluations, "max_success": value, "last_eval": last}
-        )
+        result = {"evaluations": evaluations, "max_success": value, "last_eval": last}
+        if run.scan_label != "preset" or run.seed == 1:  # the preset's seed 0: run before runs kept it
+            digest = "b" * 64 if run.scan_label == "preset" else "a" * 64  # its seed 1: another machine's
+            result["seeds"] = {"demos_sha256": digest}
+        write_json_atomic(run_dir / "result.json", result)
         (run_dir / "done").write_text("{}")
     (tmp_path / "studies").mkdir()
     write_json_atomic(tmp_path / "studies" / "scan.json", study_record(s, runs))
@@ -480,6 +482,11 @@ def test_scan_report_picks_the_best_value_and_flags_cells_that_never_succeeded(t
     assert "| actor_lr=0.001 | 0.53 ± 0.03 |" in md  # the second-half table
     assert md.count("<br>never succeeded") == 1 and "the zero is not a finding about the method" in md
     assert "- **actor_lr** (`--policy.actor_lr`): OpenDrawer: 0.001 (0.85 ± 0.05)" in md
+    assert cells["preset"]["demo_recordings"] == ["b" * 64, "unknown"]
+    assert cells["actor_lr=0.001"]["demo_recordings"] == ["a" * 64]
+    assert (
+        md.count("recordings of the demos") == 1 and "on 2 recordings of the demos (bbbbbbbb, unknown)" in md
+    )
     assert (tmp_path / "report" / "tiny_band.png").is_file()
 
 

@@ -91,6 +91,8 @@ class Cell:
     max_success: list[float] = field(default_factory=list)  # per finished run, whatever the table's metric
     # per finished run: its mean success over the periodic evaluations after half its steps
     second_half: list[float] = field(default_factory=list)
+    # per finished run: the SHA-256 of the demos it trained on (None: recorded before runs kept it)
+    demos_sha256: list[str | None] = field(default_factory=list)
 
     @property
     def never_succeeded(self) -> bool:
@@ -160,6 +162,7 @@ def _cells(root: Path, study: dict, results: list[dict]) -> dict[tuple[str, str]
             continue
         evaluations = method_evaluations(res["evaluations"])
         c.evals_per_run.append(len(evaluations))
+        c.demos_sha256.append(res.get("seeds", {}).get("demos_sha256"))
         c.episodes_per_eval |= {int(e.get("n_episodes") or 0) for e in evaluations}
         for which in ("last", "best"):
             c.reeval[which].append(res.get(f"{which}_eval"))
@@ -232,6 +235,7 @@ def build_report(root: Path, study_file: Path, out: Path) -> dict:
                 "goal": _goal_met(study, row, c.values),
                 "never_succeeded": c.never_succeeded,
                 "second_half": c.second_half_summary(),
+                "demo_recordings": sorted({d or "unknown" for d in c.demos_sha256}),
             }
         )
     by_key = {(r["row"], r["column"]): r for r in records}
@@ -257,6 +261,9 @@ def build_report(root: Path, study_file: Path, out: Path) -> dict:
             text += f"<br>{rec['goal']}"
         if rec["never_succeeded"]:
             text += "<br>never succeeded"
+        if len(rec["demo_recordings"]) > 1:  # e.g. seeds run on machines with different CPUs
+            digests = ", ".join(d[:8] for d in rec["demo_recordings"])
+            text += f"<br>seeds trained on {len(rec['demo_recordings'])} recordings of the demos ({digests})"
         return text
 
     def reeval_cell(rec: dict | None) -> str:
