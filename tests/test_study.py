@@ -485,8 +485,10 @@ def test_scan_report_picks_the_best_value_and_flags_cells_that_never_succeeded(t
     assert cells["preset"]["demo_recordings"] == ["b" * 64, "unknown"]
     assert cells["actor_lr=0.001"]["demo_recordings"] == ["a" * 64]
     assert (
-        md.count("recordings of the demos") == 1 and "on 2 recordings of the demos (bbbbbbbb, unknown)" in md
+        md.count("seeds trained on") == 1
+        and "seeds trained on 2 recordings of the demos (bbbbbbbb, unknown)" in md
     )
+    assert "- OpenDrawer_machine4_demoseed0: 4 runs on aaaaaaaa, 1 run on bbbbbbbb, 1 run on unknown" in md
     assert (tmp_path / "report" / "tiny_band.png").is_file()
 
 

@@ -312,6 +312,7 @@ def build_report(root: Path, study_file: Path, out: Path) -> dict:
             "method.",
             "",
         ]
+    md += _recordings_note(results)
     if metric != "demo_length":
         md += [
             "Final and best checkpoint re-evaluated by `lerobot-eval` on fresh episodes (seeds from 10**9 on, "
@@ -391,6 +392,31 @@ def build_report(root: Path, study_file: Path, out: Path) -> dict:
                 + ([r["second_half"]["mean"], r["second_half"]["std"]] if r["second_half"] else ["", ""])
             )
     return doc
+
+
+def _recordings_note(results: list[dict]) -> list[str]:
+    """A line per dataset whose finished runs trained on more than one recording of its demos."""
+    runs_by_recording: dict[str, dict[str, int]] = {}
+    for item in results:
+        if item["result"] is not None:
+            digest = (item["result"].get("seeds", {}).get("demos_sha256") or "unknown")[:8]
+            counts = runs_by_recording.setdefault(item["run"]["dataset"]["demos_id"], {})
+            counts[digest] = counts.get(digest, 0) + 1
+    lines = [
+        f"- {demos_id}: "
+        + ", ".join(f"{n} run{'s' * (n != 1)} on {digest}" for digest, n in sorted(counts.items()))
+        for demos_id, counts in sorted(runs_by_recording.items())
+        if len(counts) > 1
+    ]
+    if not lines:
+        return []
+    return [
+        "Recordings of the demos: the same recording command gave these runs different demos (recorded on "
+        "different machines; `unknown`: a run from before runs kept the demos' SHA-256).",
+        "",
+        *lines,
+        "",
+    ]
 
 
 def _scan_section(study: dict, records: list[dict], columns: list[str]) -> list[str]:
