@@ -91,8 +91,8 @@ class Cell:
     max_success: list[float] = field(default_factory=list)  # per finished run, whatever the table's metric
     # per finished run: its mean success over the periodic evaluations after half its steps
     second_half: list[float] = field(default_factory=list)
-    # per finished run: the SHA-256 of the demos it trained on (None: recorded before runs kept it)
-    demos_sha256: list[str | None] = field(default_factory=list)
+    # per finished run: the SHA-256 of the demos it trained on (`demos_digest`)
+    demos_sha256: list[str] = field(default_factory=list)
 
     @property
     def never_succeeded(self) -> bool:
@@ -162,7 +162,7 @@ def _cells(root: Path, study: dict, results: list[dict]) -> dict[tuple[str, str]
             continue
         evaluations = method_evaluations(res["evaluations"])
         c.evals_per_run.append(len(evaluations))
-        c.demos_sha256.append(res.get("seeds", {}).get("demos_sha256"))
+        c.demos_sha256.append(demos_digest(res))
         c.episodes_per_eval |= {int(e.get("n_episodes") or 0) for e in evaluations}
         for which in ("last", "best"):
             c.reeval[which].append(res.get(f"{which}_eval"))
@@ -235,7 +235,7 @@ def build_report(root: Path, study_file: Path, out: Path) -> dict:
                 "goal": _goal_met(study, row, c.values),
                 "never_succeeded": c.never_succeeded,
                 "second_half": c.second_half_summary(),
-                "demo_recordings": sorted({d or "unknown" for d in c.demos_sha256}),
+                "demo_recordings": sorted(set(c.demos_sha256)),
             }
         )
     by_key = {(r["row"], r["column"]): r for r in records}
@@ -394,12 +394,17 @@ def build_report(root: Path, study_file: Path, out: Path) -> dict:
     return doc
 
 
+def demos_digest(result: dict) -> str:
+    """The SHA-256 of the demos a run trained on; `unknown` for a run from before runs kept it."""
+    return result.get("seeds", {}).get("demos_sha256") or "unknown"
+
+
 def _recordings_note(results: list[dict]) -> list[str]:
     """A line per dataset whose finished runs trained on more than one recording of its demos."""
     runs_by_recording: dict[str, dict[str, int]] = {}
     for item in results:
         if item["result"] is not None:
-            digest = (item["result"].get("seeds", {}).get("demos_sha256") or "unknown")[:8]
+            digest = demos_digest(item["result"])[:8]
             counts = runs_by_recording.setdefault(item["run"]["dataset"]["demos_id"], {})
             counts[digest] = counts.get(digest, 0) + 1
     lines = [

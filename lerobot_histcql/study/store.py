@@ -64,9 +64,9 @@ def export_runs(study_dir: Path, store: Path) -> list[str]:
         shutil.copy2(record, store / "studies" / record.name)
     (store / "datasets").mkdir(parents=True, exist_ok=True)
     for record in (study_dir / "datasets").glob("*.json"):
-        stored = store / "datasets" / record.name
-        if stored.is_file() and _recording(stored) != _recording(record):
-            stored = stored.with_name(f"{record.stem}@{(_recording(record)[2] or 'unknown')[:8]}.json")
+        stored, recording = store / "datasets" / record.name, _recording(record)
+        if stored.is_file() and _recording(stored) != recording:
+            stored = stored.with_name(f"{record.stem}@{(recording[2] or 'unknown')[:8]}.json")
         shutil.copy2(record, stored)
     return copied
 
