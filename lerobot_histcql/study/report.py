@@ -416,8 +416,9 @@ def _recordings_note(results: list[dict]) -> list[str]:
     if not lines:
         return []
     return [
-        "Recordings of the demos: the same recording command gave these runs different demos (recorded on "
-        "different machines; `unknown`: a run from before runs kept the demos' SHA-256).",
+        "Recordings of the demos: these runs trained on more than one recording made by the same command "
+        "(on different machines, whose physics can differ; `unknown`: a run from before runs kept the demos' "
+        "SHA-256, so whether it matches the others is not known).",
         "",
         *lines,
         "",
