@@ -14,6 +14,7 @@ from __future__ import annotations
 import csv
 import math
 import statistics
+import textwrap
 from collections import defaultdict
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -535,7 +536,8 @@ def _figures(study: dict, results: list[dict], out: Path) -> list[Path]:
             ax.grid(alpha=0.3)
             ax.legend(fontsize=7)
         axes[0][0].set_ylabel("success rate" + (" (smoothed)" if spec["smoothing"] else ""))
-        fig.suptitle(study["title"], fontsize=9)
+        # ~11 characters an inch at 9 pt: a one-panel figure must not clip a long title
+        fig.suptitle(textwrap.fill(study["title"], width=int(11 * 4.2 * len(names))), fontsize=9)
         fig.tight_layout()
         path = out / f"{study['name']}_{spec['kind']}.png"
         out.mkdir(parents=True, exist_ok=True)
