@@ -489,7 +489,8 @@ def _figures(study: dict, results: list[dict], out: Path) -> list[Path]:
             run = item["run"]
             panels[axis_label(run, spec["panel"])][axis_label(run, spec["group"])].append(item)
         names = _ordered(sorted(panels), COLUMN_ORDER)
-        fig, axes = plt.subplots(1, len(names), figsize=(4.2 * len(names), 3.4), squeeze=False, sharey=True)
+        width_in = 4.2 * len(names)
+        fig, axes = plt.subplots(1, len(names), figsize=(width_in, 3.4), squeeze=False, sharey=True)
         for ax, panel in zip(axes[0], names, strict=True):
             warm_steps = [
                 e["step"]
@@ -537,7 +538,7 @@ def _figures(study: dict, results: list[dict], out: Path) -> list[Path]:
             ax.legend(fontsize=7)
         axes[0][0].set_ylabel("success rate" + (" (smoothed)" if spec["smoothing"] else ""))
         # ~11 characters an inch at 9 pt: a one-panel figure must not clip a long title
-        fig.suptitle(textwrap.fill(study["title"], width=int(11 * 4.2 * len(names))), fontsize=9)
+        fig.suptitle(textwrap.fill(study["title"], width=int(11 * width_in)), fontsize=9)
         fig.tight_layout()
         path = out / f"{study['name']}_{spec['kind']}.png"
         out.mkdir(parents=True, exist_ok=True)
