@@ -121,6 +121,7 @@ def test_tiny_study_runs_and_reports(tiny_study):
     assert cell["final"]["episodes"] == 6 and cell["episodes_per_evaluation"] == [2]
     md = (report / "tiny.md").read_text()
     assert "| CQL |" in md and "thesis 0.75 ± 0.04" in md and "(2/2 seeds, 2 evals × 2 ep)" in md
+    assert "(2 seeds × 3 ep;" in md
     assert (report / "tiny.csv").read_text().splitlines()[0].startswith("row,column,metric,mean,std")
     for figure in ("tiny_band.png", "tiny_runs.png"):
         assert (report / figure).read_bytes()[:4] == b"\x89PNG"

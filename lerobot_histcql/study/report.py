@@ -129,6 +129,10 @@ def _fmt(mean: float, std: float, digits: int = 2) -> str:
     return "–" if math.isnan(mean) else f"{mean:.{digits}f} ± {std:.{digits}f}"
 
 
+def _seeds(count: int) -> str:
+    return f"{count} seed" if count == 1 else f"{count} seeds"
+
+
 def _load_study(root: Path, study_file: Path) -> tuple[dict, list[dict]]:
     study = read_json(study_file)
     results = []
@@ -277,7 +281,7 @@ def build_report(root: Path, study_file: Path, out: Path) -> dict:
                 low, high = s["wilson95"]
                 parts.append(
                     f"{name} {s['pooled']:.2f} [{low:.2f}, {high:.2f}] "
-                    f"({s['seeds']} seeds × {'/'.join(map(str, s['episodes_per_seed']))} ep; "
+                    f"({_seeds(s['seeds'])} × {'/'.join(map(str, s['episodes_per_seed']))} ep; "
                     f"per seed {_fmt(s['mean'], s['std'])})"
                 )
         return "<br>".join(parts)
@@ -523,7 +527,7 @@ def _figures(study: dict, results: list[dict], out: Path) -> list[Path]:
                     for s, v in curves
                 ]
                 mean = [statistics.fmean(col) for col in zip(*smoothed, strict=True)]
-                ax.plot(common, mean, color=colour, label=f"{group} ({len(curves)} seeds)")
+                ax.plot(common, mean, color=colour, label=f"{group} ({_seeds(len(curves))})")
                 ax.fill_between(
                     common,
                     [min(col) for col in zip(*smoothed, strict=True)],
