@@ -493,6 +493,7 @@ def _figures(study: dict, results: list[dict], out: Path) -> list[Path]:
             run = item["run"]
             panels[axis_label(run, spec["panel"])][axis_label(run, spec["group"])].append(item)
         names = _ordered(sorted(panels), COLUMN_ORDER)
+        spec_order = list(dict.fromkeys(axis_label(run, spec["group"]) for run in study["runs"]))
         width_in = 4.2 * len(names)
         fig, axes = plt.subplots(1, len(names), figsize=(width_in, 3.4), squeeze=False, sharey=True)
         for ax, panel in zip(axes[0], names, strict=True):
@@ -505,8 +506,8 @@ def _figures(study: dict, results: list[dict], out: Path) -> list[Path]:
             ]
             if warm_steps:  # those evaluations measure the BC actor, not the method: shade them
                 ax.axvspan(0, max(warm_steps), color="0.85", alpha=0.6, lw=0, label="BC warm start")
-            for color, (group, items) in enumerate(sorted(panels[panel].items())):
-                colour = f"C{color % 10}"
+            for color, group in enumerate(_ordered(sorted(panels[panel]), spec_order)):
+                colour, items = f"C{color % 10}", panels[panel][group]
                 curves = [
                     (
                         [e["step"] for e in i["result"]["evaluations"]],
