@@ -272,6 +272,9 @@ def test_packaged_specs_expand(tmp_path):
     # Figure 6.3 plots Table 6.5's runs: in one study folder they are trained once
     ids = lambda n: {r.id for r in load_study(packaged_specs()[n]).runs()}  # noqa: E731
     assert ids("figure_6_3") == ids("table_6_5")
+    # sequence 2 trained again: Table 6.5's CQL-EXT OpenDoor runs, so it needs a folder without --reuse
+    assert len(ids("figure_6_2b_seq2_recording")) == 3
+    assert ids("figure_6_2b_seq2_recording") <= ids("figure_6_2b") & ids("table_6_5")
     # the backup probe's sampled arm is Table 6.5's CQL PourCup cell; its mean arm is new
     backup = load_study(packaged_specs()["critic_backup_pourcup"]).runs()
     sampled = {r.id for r in backup if r.method.name == "CQL"}
