@@ -506,8 +506,8 @@ def _figures(study: dict, results: list[dict], out: Path) -> list[Path]:
             ]
             if warm_steps:  # those evaluations measure the BC actor, not the method: shade them
                 ax.axvspan(0, max(warm_steps), color="0.85", alpha=0.6, lw=0, label="BC warm start")
-            for color, group in enumerate(_ordered(sorted(panels[panel]), spec_order)):
-                colour, items = f"C{color % 10}", panels[panel][group]
+            for index, group in enumerate(_ordered(sorted(panels[panel]), spec_order)):
+                colour, items = f"C{index % 10}", panels[panel][group]
                 curves = [
                     (
                         [e["step"] for e in i["result"]["evaluations"]],
