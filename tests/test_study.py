@@ -275,6 +275,9 @@ def test_packaged_specs_expand(tmp_path):
     # sequence 2 trained again: Table 6.5's CQL-EXT OpenDoor runs, so it needs a folder without --reuse
     assert len(ids("figure_6_2b_seq2_recording")) == 3
     assert ids("figure_6_2b_seq2_recording") <= ids("figure_6_2b") & ids("table_6_5")
+    # Table 6.6's baseline trained again on its recordings: Table 6.5's CQL PourCup and LiftObject runs
+    assert len(ids("table_6_5_cql_recording")) == 6
+    assert ids("table_6_5_cql_recording") <= ids("table_6_5")
     # the backup probe's sampled arm is Table 6.5's CQL PourCup cell; its mean arm is new
     backup = load_study(packaged_specs()["critic_backup_pourcup"]).runs()
     sampled = {r.id for r in backup if r.method.name == "CQL"}
