@@ -44,6 +44,21 @@ class TaskSpec:
     def available_obs_types(self) -> tuple[str, ...]:
         return ROBOT_OBS_TYPES + GENERIC_OBJECT_TYPES + self.task_obs_types
 
+    def check_obs_types(self, obs_types: list[str] | tuple[str, ...] | None) -> tuple[str, ...]:
+        """`obs_types` (the task's defaults for None) checked against the task: the one place that
+        says which selections the env, LeRobot's env config and the study accept."""
+        chosen = tuple(self.default_obs_types if obs_types is None else obs_types)
+        if not chosen:
+            raise ValueError(f"{self.name}: obs_types must name at least one observation type")
+        unknown = [t for t in chosen if t not in self.available_obs_types]
+        if unknown:
+            raise ValueError(
+                f"{self.name} has no observation type(s) {unknown}; available: {list(self.available_obs_types)}"
+            )
+        if len(set(chosen)) != len(chosen):
+            raise ValueError(f"{self.name}: obs_types has duplicates: {list(chosen)}")
+        return chosen
+
 
 _HAND = ("handPose", "handDofPos")
 # Horizons leave room for the slowest demos of thesis Table 6.4 (mean + 3 std of the human
