@@ -9,8 +9,32 @@ factory then finds `<X>Policy` in the sibling `modeling_<type>` module and
 import lerobot_histcql.policies.processors  # noqa: F401
 from lerobot_histcql.policies.bc.configuration_bc import BCConfig
 from lerobot_histcql.policies.bc_rnn.configuration_bc_rnn import BCRNNConfig
+from lerobot_histcql.policies.config import HistcqlConfig
 from lerobot_histcql.policies.cql.configuration_cql import CQLConfig
 from lerobot_histcql.policies.cql_ext.configuration_cql_ext import CQLExtConfig
 from lerobot_histcql.policies.cql_rnn.configuration_cql_rnn import CQLRNNConfig
 
-__all__ = ["BCConfig", "BCRNNConfig", "CQLConfig", "CQLExtConfig", "CQLRNNConfig"]
+
+def _registered_types(family: type[HistcqlConfig]) -> tuple[str, ...]:
+    """The registered names of every policy type of this package whose config is a `family`."""
+    return tuple(
+        name
+        for name, config in HistcqlConfig.get_known_choices().items()
+        if isinstance(config, type) and issubclass(config, family)
+    )
+
+
+# Every policy type this package registers, and those trained by the CQL objective; read from the
+# registry so a new type joins both lists by registering its config.
+POLICY_TYPES = _registered_types(HistcqlConfig)
+CQL_FAMILY = _registered_types(CQLConfig)
+
+__all__ = [
+    "BCConfig",
+    "BCRNNConfig",
+    "CQLConfig",
+    "CQLExtConfig",
+    "CQLRNNConfig",
+    "CQL_FAMILY",
+    "POLICY_TYPES",
+]
