@@ -144,17 +144,7 @@ class GraspEnv(gym.Env):
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
-        self.obs_types = list(self.task_spec.default_obs_types if obs_types is None else obs_types)
-        if not self.obs_types:
-            raise ValueError("obs_types must name at least one observation type")
-        available = self.task_spec.available_obs_types
-        unknown = [t for t in self.obs_types if t not in available]
-        if unknown:
-            raise ValueError(
-                f"{type(self).__name__} has no observation type(s) {unknown}; available: {list(available)}"
-            )
-        if len(set(self.obs_types)) != len(self.obs_types):
-            raise ValueError(f"obs_types has duplicates: {self.obs_types}")
+        self.obs_types = list(self.task_spec.check_obs_types(obs_types))
         self.robot_types, self.object_types = split_robot_object(self.obs_types)
         self.render_mode = render_mode
         self.width, self.height = int(width), int(height)

@@ -31,13 +31,7 @@ class GraspEnvConfig(NamedStateEnvConfig):
         if self.task not in TASKS:
             raise ValueError(f"unknown gym-grasp task {self.task!r}; known: {sorted(TASKS)}")
         spec = TASKS[self.task]
-        if self.obs_types is None:
-            self.obs_types = list(spec.default_obs_types)
-        unknown = [t for t in self.obs_types if t not in spec.available_obs_types]
-        if unknown:
-            raise ValueError(
-                f"task {self.task} has no observation type(s) {unknown}; available: {list(spec.available_obs_types)}"
-            )
+        self.obs_types = list(spec.check_obs_types(self.obs_types))
         self._set_episode_length_and_features(spec.horizon, ACTION_DIM)
 
     @property
