@@ -75,8 +75,7 @@ def main() -> None:
         optimizer.zero_grad()
         loss.backward()
         optimizer.step()
-        if hasattr(policy, "update"):  # the CQL types' soft target-network update, as lerobot-train calls it
-            policy.update()
+        policy.update()  # after every optimizer step, as lerobot-train: the CQL types' target-network update
         if step % args.log_every == 0 or step == args.steps:
             print(f"step {step}: loss {loss.item():.4f}", flush=True)
 

@@ -13,10 +13,12 @@ import logging
 
 import numpy as np
 import torch
+from lerobot.policies.pretrained import PreTrainedPolicy
 from lerobot.utils.constants import REWARD
 from torch import Tensor
 
 from lerobot_histcql.data.in_memory import InMemoryWindowDataset
+from lerobot_histcql.policies.cql.modeling_cql import CQLPolicy
 
 
 def discounted_returns(rewards: np.ndarray, episode_ends: np.ndarray, discount: float) -> np.ndarray:
@@ -66,9 +68,12 @@ class CriticDiagnostics:
         self.bounds = q_bounds(float(r.min()), float(r.max()), discount)
 
     @classmethod
-    def for_policy(cls, policy, data: InMemoryWindowDataset, **kwargs) -> CriticDiagnostics | None:
-        """Diagnostics for a policy with critics (`q_values`), or None (BC, or no rewards to compare)."""
-        if not callable(getattr(policy, "q_values", None)):
+    def for_policy(
+        cls, policy: PreTrainedPolicy, data: InMemoryWindowDataset, **kwargs
+    ) -> CriticDiagnostics | None:
+        """Diagnostics for a policy with critics (the CQL types' `q_values`), or None (BC, or no rewards
+        to compare)."""
+        if not isinstance(policy, CQLPolicy):
             return None
         if policy.config.reward_source == "episode_end":
             rewards = data.is_last_frame.float() - 1.0

@@ -17,6 +17,8 @@ from pathlib import Path
 from huggingface_hub import ModelCard
 from lerobot.policies.pretrained import PreTrainedPolicy
 
+from lerobot_histcql.warm_start import WARM_START_KEY, method_evaluations, method_max_success
+
 THESIS = "Learning from Human Demonstrations with History-aware Offline Reinforcement Learning"
 SUMMARY_FILE = "summary.json"
 
@@ -50,18 +52,32 @@ def _results_lines(summary: dict) -> list[str]:
     if not evaluations:
         lines.append("No env evaluation ran during training.")
     else:
-        best_eval = max(evaluations, key=lambda e: e["success_rate"])
+        counted = method_evaluations(evaluations)
+        if counted:
+            best_eval = max(counted, key=lambda e: e["success_rate"])
+            lines.append(
+                f"- Maximum success rate over {len(counted)} evaluations: **{method_max_success(counted):.2f}** "
+                f"(step {best_eval['step']}), the thesis' measure; a maximum over evaluations is optimistic."
+                + (
+                    " Evaluations of the BC warm start are listed, not counted."
+                    if len(counted) < len(evaluations)
+                    else ""
+                )
+            )
+        else:
+            lines.append(
+                "- Every evaluation fell in the BC warm start: no maximum success rate of the method."
+            )
         final = evaluations[-1]
         lines += [
-            f"- Maximum success rate over {len(evaluations)} evaluations: **{summary['max_success_rate']:.2f}** "
-            f"(step {best_eval['step']}), the thesis' measure; a maximum over evaluations is optimistic.",
             f"- Final evaluation (step {final['step']}): {final['success_rate']:.2f} over "
             f"{final['n_episodes']} episodes.",
             "",
             "| step | success rate | episodes | first env seed |",
             "|---:|---:|---:|---:|",
             *(
-                f"| {e['step']} | {e['success_rate']:.2f} | {e['n_episodes']} | {e['start_seed']} |"
+                f"| {e['step']}{' (BC warm start)' if e.get(WARM_START_KEY) else ''} | {e['success_rate']:.2f} "
+                f"| {e['n_episodes']} | {e['start_seed']} |"
                 for e in evaluations
             ),
         ]

@@ -21,7 +21,6 @@ continues it), plus:
 
 import json
 import logging
-import os
 import sys
 import time
 from pathlib import Path
@@ -38,9 +37,14 @@ from lerobot.utils.random_utils import set_seed
 from lerobot.utils.utils import init_logging
 from tqdm import tqdm
 
+from lerobot_histcql.atomic import atomic_write_json
 from lerobot_histcql.data.in_memory import InMemoryWindowDataset
 from lerobot_histcql.diagnostics import CriticDiagnostics
-from lerobot_histcql.policies.config import DatasetFeatureError
+from lerobot_histcql.envs.base import NamedStateEnvConfig
+from lerobot_histcql.model_card import SUMMARY_FILE
+from lerobot_histcql.policies import POLICY_TYPES
+from lerobot_histcql.policies.base import HistcqlPolicy
+from lerobot_histcql.policies.config import DatasetFeatureError, HistcqlConfig
 from lerobot_histcql.training.checkpoints import (
     BestTracker,
     CheckpointWriter,
@@ -55,18 +59,16 @@ from lerobot_histcql.training.metrics import (
     raise_if_parameters_non_finite,
 )
 from lerobot_histcql.training.processors import make_training_processors
+from lerobot_histcql.warm_start import WARM_START_KEY, is_warm_start, method_max_success
 
-SUMMARY_FILE = "summary.json"
+
+class UnsupportedPolicyError(ValueError):
+    """The policy type is not one of this package's (the trainer relies on `HistcqlPolicy`)."""
 
 
 def is_due(step: int, freq: int, last_step: int) -> bool:
     """The trainer's schedule: every `freq` steps (none with freq 0) and at the last step."""
     return (freq > 0 and step % freq == 0) or step == last_step
-
-
-def method_max_success(evaluations: list[dict]) -> float | None:
-    """The run's maximum success over its evaluations, those of a BC warm start left out."""
-    return max((e["success_rate"] for e in evaluations if not e.get("warm_start")), default=None)
 
 
 class FastTrainer:
@@ -77,6 +79,11 @@ class FastTrainer:
         if cfg.policy is None:
             raise ValueError(
                 "lerobot-histcql-train trains policies: pass --policy.type=... or --policy.path=..."
+            )
+        if not isinstance(cfg.policy, HistcqlConfig):
+            raise UnsupportedPolicyError(
+                f"lerobot-histcql-train trains the policy types {', '.join(POLICY_TYPES)}, not "
+                f"{cfg.policy.type}: train that one with lerobot-train"
             )
         if cfg.seed is not None:
             set_seed(cfg.seed)
@@ -107,11 +114,15 @@ class FastTrainer:
     def _build_policy(self) -> None:
         """Policy, processors, optimizer and scheduler, as `lerobot-train` makes them."""
         cfg = self.cfg
-        self.policy = make_policy(cfg=cfg.policy, ds_meta=self.dataset_meta, rename_map=cfg.rename_map)
-        if hasattr(self.policy, "metrics_as_floats"):
-            self.policy.metrics_as_floats = False  # keep metrics on the device; read them back when logging
-        if cfg.env is not None:
-            self._check_env_composition()
+        # A `HistcqlPolicy` (the config was checked): the trainer uses only what that base documents.
+        self.policy: HistcqlPolicy = make_policy(
+            cfg=cfg.policy, ds_meta=self.dataset_meta, rename_map=cfg.rename_map
+        )
+        self.policy.metrics_as_floats = False  # keep metrics on the device; read them back when logging
+        if isinstance(cfg.env, NamedStateEnvConfig) and cfg.env.feature_names:
+            self.policy.check_environment(
+                cfg.env.feature_names
+            )  # fail before training, not at the first rollout
         self.preprocessor, self.postprocessor = make_training_processors(
             cfg, self.policy, self.dataset_meta, self.device
         )
@@ -158,12 +169,6 @@ class FastTrainer:
             from lerobot.common.wandb_utils import WandBLogger
 
             self.wandb_logger = WandBLogger(cfg)
-
-    def _check_env_composition(self) -> None:
-        names = getattr(self.cfg.env, "feature_names", None)
-        check = getattr(self.policy.config, "check_environment", None)
-        if names and callable(check):
-            check(names)
 
     # ---- the loop ------------------------------------------------------------------------------------
 
@@ -221,8 +226,7 @@ class FastTrainer:
         self.optimizer.zero_grad(set_to_none=True)
         if self.scheduler is not None:
             self.scheduler.step()
-        if callable(getattr(self.policy, "update", None)):
-            self.policy.update()
+        self.policy.update()
         self.step += 1
         self.metrics.add(self.step, loss, info)  # stays on the device
 
@@ -253,7 +257,7 @@ class FastTrainer:
     def _evaluate_in_env(self) -> dict:
         ev = self.env_evaluator(self.policy, self.preprocessor, self.postprocessor, self.step)
         entry = self._evaluation_entry(self.step, ev)
-        warm_start = entry.get("warm_start", False)
+        warm_start = entry.get(WARM_START_KEY, False)
         self.evaluations.append(entry)
         max_success = method_max_success(self.evaluations)
         logging.info(
@@ -268,17 +272,14 @@ class FastTrainer:
         return record if max_success is None else record | {"eval/max_success_rate": max_success}
 
     def _evaluation_entry(self, step: int, ev: dict) -> dict:
-        """One evaluation as the summary lists it, from a fresh one or from a logged record on resume.
-
-        During a CQL actor's BC warm start the rollouts measure BC, not the method: kept in the log,
-        left out of the maximum and of `best`. Derived from the step, so a resumed run marks them too.
-        """
+        """One evaluation as the summary lists it, from a fresh one or from a logged record on resume;
+        marked when it falls in the BC warm start (`lerobot_histcql.warm_start`)."""
         entry = {
             "step": step,
             **{k: ev.get(k) for k in ("success_rate", "n_episodes", "start_seed", "video")},
         }
-        if step <= getattr(self.cfg.policy, "bc_start_steps", 0):
-            entry["warm_start"] = True
+        if is_warm_start(step, self.policy.warm_start_steps):
+            entry[WARM_START_KEY] = True
         return entry
 
     def _offer_best(self, metric: str, value: float) -> None:
@@ -323,9 +324,7 @@ class FastTrainer:
             "evaluations": self.evaluations,
             "learning_curve": str(self._plot()),
         }
-        tmp = self.output_dir / f".{SUMMARY_FILE}.tmp"
-        tmp.write_text(json.dumps(summary, indent=2))
-        os.replace(tmp, self.output_dir / SUMMARY_FILE)
+        atomic_write_json(self.output_dir / SUMMARY_FILE, summary)
         logging.info(f"done: {json.dumps({k: v for k, v in summary.items() if k != 'evaluations'})}")
         if self.cfg.policy.push_to_hub:
             self._push_to_hub()
@@ -358,7 +357,7 @@ def main() -> None:
     register_third_party_plugins()
     try:
         _cli()
-    except (NonFiniteTrainingError, DatasetFeatureError) as e:
+    except (NonFiniteTrainingError, DatasetFeatureError, UnsupportedPolicyError) as e:
         sys.exit(f"lerobot-histcql-train: error: {e}")
 
 

@@ -1,16 +1,15 @@
 """The `bc` policy: behaviour cloning, a = head(MLP(o))."""
 
-from __future__ import annotations
+# No `from __future__ import annotations`: LeRobot reads the class in `__init__`'s `config` annotation.
 
 from typing import Any
 
 import torch
-from lerobot.policies.pretrained import PreTrainedPolicy
 from lerobot.utils.constants import ACTION
 from torch import Tensor
 
-from lerobot_histcql.model_card import HistcqlModelCardMixin
 from lerobot_histcql.networks import ActionHead, mlp, mlp_out_dim
+from lerobot_histcql.policies.base import HistcqlPolicy
 from lerobot_histcql.policies.batch import (
     concat_observations,
     metrics,
@@ -19,13 +18,12 @@ from lerobot_histcql.policies.batch import (
 from lerobot_histcql.policies.bc.configuration_bc import BCConfig
 
 
-class BCPolicy(HistcqlModelCardMixin, PreTrainedPolicy):
+class BCPolicy(HistcqlPolicy):
     config_class = BCConfig
     name = "bc"
 
     def __init__(self, config: BCConfig, dataset_stats: Any = None, dataset_meta: Any = None, **kwargs: Any):
         super().__init__(config)
-        config.validate_features()
         self.config: BCConfig = config
         self.obs_keys = config.observation_keys
         d = config.observation_dim
@@ -37,7 +35,6 @@ class BCPolicy(HistcqlModelCardMixin, PreTrainedPolicy):
             config.gmm_num_modes,
             config.gmm_min_std,
         )
-        self.metrics_as_floats = True
 
     def forward(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict[str, Any]]:
         # BC objective: L = E_(o,a)~D[ ||head(o) - a||^2 ] (deterministic) or E[ -log pi(a|o) ] (gaussian, gmm).

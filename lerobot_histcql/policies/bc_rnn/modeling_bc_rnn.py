@@ -1,16 +1,15 @@
 """The `bc_rnn` policy: robomimic's BC-RNN (LSTM over observations, GMM head on every step)."""
 
-from __future__ import annotations
+# No `from __future__ import annotations`: LeRobot reads the class in `__init__`'s `config` annotation.
 
 from typing import Any
 
 import torch
-from lerobot.policies.pretrained import PreTrainedPolicy
 from lerobot.utils.constants import ACTION
 from torch import Tensor
 
-from lerobot_histcql.model_card import HistcqlModelCardMixin
 from lerobot_histcql.networks import ActionHead, RNNEncoder, mlp, mlp_out_dim
+from lerobot_histcql.policies.base import HistcqlPolicy
 from lerobot_histcql.policies.batch import (
     batch_window,
     concat_observations,
@@ -20,7 +19,7 @@ from lerobot_histcql.policies.batch import (
 from lerobot_histcql.policies.bc_rnn.configuration_bc_rnn import BCRNNConfig
 
 
-class BCRNNPolicy(HistcqlModelCardMixin, PreTrainedPolicy):
+class BCRNNPolicy(HistcqlPolicy):
     config_class = BCRNNConfig
     name = "bc_rnn"
 
@@ -28,7 +27,6 @@ class BCRNNPolicy(HistcqlModelCardMixin, PreTrainedPolicy):
         self, config: BCRNNConfig, dataset_stats: Any = None, dataset_meta: Any = None, **kwargs: Any
     ):
         super().__init__(config)
-        config.validate_features()
         self.config: BCRNNConfig = config
         self.obs_keys = config.observation_keys
         self.rnn = RNNEncoder(
@@ -42,7 +40,6 @@ class BCRNNPolicy(HistcqlModelCardMixin, PreTrainedPolicy):
             config.gmm_num_modes,
             config.gmm_min_std,
         )
-        self.metrics_as_floats = True
         self.reset()
 
     def forward(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict[str, Any]]:

@@ -5,19 +5,18 @@ encoder inputs (`_transitions`), which encoders are built (`_make_encoders`) and
 rollout (`_rollout_actor_input`). The loss itself is `lerobot_histcql.cql_objective.CQLAgent.loss`.
 """
 
-from __future__ import annotations
+# No `from __future__ import annotations`: LeRobot reads the class in `__init__`'s `config` annotation.
 
 from typing import Any
 
 import torch
-from lerobot.policies.pretrained import PreTrainedPolicy
 from lerobot.utils.constants import ACTION, DONE, REWARD, TRUNCATED
 from torch import Tensor, nn
 
 from lerobot_histcql.cpu_memory import retain_freed_cpu_memory
 from lerobot_histcql.cql_objective import CQLAgent, CQLBatch
-from lerobot_histcql.model_card import HistcqlModelCardMixin
 from lerobot_histcql.networks import IdentityEncoder
+from lerobot_histcql.policies.base import HistcqlPolicy
 from lerobot_histcql.policies.batch import (
     batch_scalar,
     concat_observations,
@@ -26,13 +25,12 @@ from lerobot_histcql.policies.batch import (
 from lerobot_histcql.policies.cql.configuration_cql import CQLConfig
 
 
-class CQLPolicy(HistcqlModelCardMixin, PreTrainedPolicy):
+class CQLPolicy(HistcqlPolicy):
     config_class = CQLConfig
     name = "cql"
 
     def __init__(self, config: CQLConfig, dataset_stats: Any = None, dataset_meta: Any = None, **kwargs: Any):
         super().__init__(config)
-        config.validate_features()
         self.config: CQLConfig = config
         on_cpu = str(config.device).startswith("cpu")
         if config.retain_cpu_memory and on_cpu:
@@ -42,8 +40,6 @@ class CQLPolicy(HistcqlModelCardMixin, PreTrainedPolicy):
         self.obs_keys = config.observation_keys
         actor_encoder, critic_encoder = self._make_encoders()
         self.agent = CQLAgent(config, actor_encoder, critic_encoder, config.action_dim)
-        # lerobot-train logs Python floats; the fast trainer sets this to False and syncs only when logging.
-        self.metrics_as_floats = True
         self.reset()
 
     # ---- what differs between cql, cql_ext and cql_rnn -------------------------------------------------
@@ -109,6 +105,10 @@ class CQLPolicy(HistcqlModelCardMixin, PreTrainedPolicy):
     def update(self) -> None:
         """Called by lerobot-train after each optimizer step: soft-update the target critics."""
         self.agent.soft_update_targets()
+
+    @property
+    def warm_start_steps(self) -> int:
+        return self.config.bc_start_steps
 
     def get_optim_params(self) -> list[dict]:
         return self.agent.param_groups()
