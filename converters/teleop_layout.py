@@ -17,7 +17,6 @@ the converter reads the layout without loading MuJoCo or gymnasium.
 from __future__ import annotations
 
 import json
-import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,6 +25,8 @@ from typing import Any
 import h5py
 import numpy as np
 from lerobot_histcql.converters.source import DATA, DEMO_PREFIX, ENV_ARGS, OBS  # robomimic's skeleton
+
+from lerobot_histcql.atomic import atomic_path
 
 TOTAL_ATTR = "total"
 NUM_SAMPLES_ATTR = "num_samples"
@@ -83,33 +84,25 @@ def is_success(sparse_rewards: np.ndarray) -> np.ndarray:
 
 
 def write_demo_file(path: Path | str, demos: Sequence[Demo], env_args: dict[str, Any]) -> Path:
-    """Write `demos` in this layout; built under a temporary name and moved into place when complete."""
+    """Write `demos` in this layout, whole or not at all (`lerobot_histcql.atomic`)."""
     path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    try:
-        with h5py.File(tmp, "w") as f:
-            data = f.create_group(DATA)
-            for i, demo in enumerate(demos):
-                group = data.create_group(demo_name(i))
-                group.attrs[NUM_SAMPLES_ATTR] = len(demo)
-                if demo.seed is not None:
-                    group.attrs[SEED_ATTR] = demo.seed
-                for key, values in (
-                    (ACTIONS, demo.actions),
-                    (SPARSE_REWARDS, demo.sparse_rewards),
-                    (DENSE_REWARDS, demo.dense_rewards),
-                    (DONES, demo.dones),
-                ):
-                    group.create_dataset(key, data=np.asarray(values, dtype=DTYPES[key]))
-                for part, by_type in ((OBS, demo.obs), (NEXT_OBS, demo.next_obs)):
-                    for obs_type, values in by_type.items():
-                        group.create_dataset(
-                            f"{part}/{obs_type}", data=np.asarray(values, dtype=DTYPES[part])
-                        )
-            data.attrs[TOTAL_ATTR] = int(sum(len(demo) for demo in demos))
-            data.attrs[ENV_ARGS] = json.dumps(env_args)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+    with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
+        data = f.create_group(DATA)
+        for i, demo in enumerate(demos):
+            group = data.create_group(demo_name(i))
+            group.attrs[NUM_SAMPLES_ATTR] = len(demo)
+            if demo.seed is not None:
+                group.attrs[SEED_ATTR] = demo.seed
+            for key, values in (
+                (ACTIONS, demo.actions),
+                (SPARSE_REWARDS, demo.sparse_rewards),
+                (DENSE_REWARDS, demo.dense_rewards),
+                (DONES, demo.dones),
+            ):
+                group.create_dataset(key, data=np.asarray(values, dtype=DTYPES[key]))
+            for part, by_type in ((OBS, demo.obs), (NEXT_OBS, demo.next_obs)):
+                for obs_type, values in by_type.items():
+                    group.create_dataset(f"{part}/{obs_type}", data=np.asarray(values, dtype=DTYPES[part]))
+        data.attrs[TOTAL_ATTR] = int(sum(len(demo) for demo in demos))
+        data.attrs[ENV_ARGS] = json.dumps(env_args)
     return path

@@ -217,7 +217,7 @@ def _make_staging(final_root: Path) -> tuple[Path, int]:
     return staging, lock
 
 
-def remove_stale_staging(final_root: Path) -> list[Path]:
+def remove_staging_of_dead_conversions(final_root: Path) -> list[Path]:
     """Remove the staging folders of conversions to `final_root` that died (a SIGKILL, a power cut).
 
     The kernel drops a dead process' flock, so a staging folder whose lock can be taken has no
@@ -270,7 +270,7 @@ def write_dataset(
         )
     try:
         final_root.parent.mkdir(parents=True, exist_ok=True)
-        remove_stale_staging(final_root)
+        remove_staging_of_dead_conversions(final_root)
         staging, lock = _make_staging(final_root)
     except OSError as exc:
         raise ConversionError(

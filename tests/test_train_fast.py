@@ -343,6 +343,32 @@ def test_each_evaluation_has_its_own_seeds():
 
 BC_TINY = ["--policy.type=bc", "--policy.actor_layer_dims=[32]", "--batch_size=16"]
 
+# The real trainer, run as its own process with a `before_publish` hook that stops the save of step 10
+# once that checkpoint is complete in its staging folder (only the rename into place is left), marks
+# the folder and waits there to be killed.
+PAUSED_MARKER = "PAUSED"
+TRAINER_PAUSING_IN_A_SAVE = f"""
+import time
+from lerobot.configs import parser
+from lerobot.utils.import_utils import register_third_party_plugins
+from lerobot.utils.utils import init_logging
+from lerobot_histcql.training.config import FastTrainConfig
+from lerobot_histcql.training.fast_train import FastTrainer
+
+def pause_in_the_save_of_step_10(staging, step):
+    if step == 10:
+        (staging / "{PAUSED_MARKER}").touch()
+        time.sleep(600)
+
+@parser.wrap()
+def train(cfg: FastTrainConfig):
+    FastTrainer(cfg, before_publish=pause_in_the_save_of_step_10).run()
+
+init_logging()
+register_third_party_plugins()
+train()
+"""
+
 
 @pytest.mark.slow
 def test_kill_during_a_save_leaves_last_loadable_and_resume_continues(machine_dataset, tmp_path):
@@ -351,11 +377,12 @@ def test_kill_during_a_save_leaves_last_loadable_and_resume_continues(machine_da
     from lerobot.policies.factory import get_policy_class
 
     import lerobot_policy_histcql  # noqa: F401  (registers the policy types, as LeRobot's plugin loader does)
-    from lerobot_histcql.training.checkpoints import PAUSE_IN_SAVE_ENV, PAUSED_MARKER
 
     out = tmp_path / "run"
     args = [
-        str(BIN / "lerobot-histcql-train"),
+        sys.executable,
+        "-c",
+        TRAINER_PAUSING_IN_A_SAVE,
         f"--dataset.repo_id={REPO}",
         f"--dataset.root={machine_dataset}",
         "--policy.device=cpu",
@@ -366,7 +393,7 @@ def test_kill_during_a_save_leaves_last_loadable_and_resume_continues(machine_da
         "--log_freq=5",
     ]
     proc = subprocess.Popen(
-        args, cwd=tmp_path, env={**cli_env(), PAUSE_IN_SAVE_ENV: "10"}, stdout=subprocess.DEVNULL,
+        args, cwd=tmp_path, env=cli_env(), stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
     checkpoints = out / "checkpoints"

@@ -17,15 +17,15 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import h5py
 import numpy as np
 from tqdm import tqdm
+
+from lerobot_histcql.atomic import atomic_path
 
 PROG = "lerobot-histcql-robomimic-demos"
 VALID_FRACTION = 0.1  # robomimic's split_train_val.py default
@@ -186,45 +186,35 @@ def observe_states(env: Any, episode: dict[str, Any]) -> tuple[dict[str, np.ndar
 
 
 def write_file(path: Path, env_args: dict[str, Any], episodes: list[dict[str, Any]], split_seed: int) -> None:
-    """robomimic's layout, written to a temporary file next to `path` and moved in place when complete."""
+    """robomimic's layout, written whole or not at all (`lerobot_histcql.atomic`)."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        with h5py.File(tmp, "w") as f:
-            data = f.create_group("data")
-            names = []
-            for i, ep in enumerate(episodes):
-                name = f"demo_{i}"
-                names.append(name)
-                demo = data.create_group(name)
-                demo.attrs["num_samples"] = len(ep["actions"])
-                demo.attrs["model_file"] = ep["model"]
-                demo.create_dataset("states", data=ep["states"])
-                demo.create_dataset("actions", data=ep["actions"])
-                success = np.asarray(ep["success"], dtype=bool)
-                demo.create_dataset("rewards", data=success.astype(np.float64))
-                dones = success.copy()
-                dones[-1] = True  # done mode 2
-                demo.create_dataset("dones", data=dones.astype(np.int64))
-                for group in ("obs", "next_obs"):
-                    for key, values in ep[group].items():
-                        demo.create_dataset(f"{group}/{key}", data=values)
-            data.attrs["total"] = int(sum(len(ep["actions"]) for ep in episodes))
-            data.attrs["env_args"] = json.dumps(env_args)
-            order = np.random.default_rng(split_seed).permutation(len(names))
-            n_valid = max(1, round(VALID_FRACTION * len(names))) if len(names) > 1 else 0
-            valid = sorted(names[i] for i in order[:n_valid])
-            train = [n for n in names if n not in valid]
-            f.create_dataset("mask/train", data=np.array(train, dtype="S"))
-            f.create_dataset("mask/valid", data=np.array(valid, dtype="S"))
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp's file is private; the result gets the usual mode
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
+        data = f.create_group("data")
+        names = []
+        for i, ep in enumerate(episodes):
+            name = f"demo_{i}"
+            names.append(name)
+            demo = data.create_group(name)
+            demo.attrs["num_samples"] = len(ep["actions"])
+            demo.attrs["model_file"] = ep["model"]
+            demo.create_dataset("states", data=ep["states"])
+            demo.create_dataset("actions", data=ep["actions"])
+            success = np.asarray(ep["success"], dtype=bool)
+            demo.create_dataset("rewards", data=success.astype(np.float64))
+            dones = success.copy()
+            dones[-1] = True  # done mode 2
+            demo.create_dataset("dones", data=dones.astype(np.int64))
+            for group in ("obs", "next_obs"):
+                for key, values in ep[group].items():
+                    demo.create_dataset(f"{group}/{key}", data=values)
+        data.attrs["total"] = int(sum(len(ep["actions"]) for ep in episodes))
+        data.attrs["env_args"] = json.dumps(env_args)
+        order = np.random.default_rng(split_seed).permutation(len(names))
+        n_valid = max(1, round(VALID_FRACTION * len(names))) if len(names) > 1 else 0
+        valid = sorted(names[i] for i in order[:n_valid])
+        train = [n for n in names if n not in valid]
+        f.create_dataset("mask/train", data=np.array(train, dtype="S"))
+        f.create_dataset("mask/valid", data=np.array(valid, dtype="S"))
 
 
 def generate(

@@ -14,7 +14,6 @@ import logging
 import math
 import os
 import shutil
-import time
 from collections.abc import Callable
 from pathlib import Path
 
@@ -24,13 +23,9 @@ from lerobot.utils.constants import CHECKPOINTS_DIR, LAST_CHECKPOINT_LINK
 STAGING_PREFIX = ".staging-"
 BEST_LINK = "best"
 BEST_INFO_FILE = "best.json"
-# Tests set this to a step number: that step's save stops inside the staging folder (after writing
-# it, before publishing it) and waits there to be killed.
-PAUSE_IN_SAVE_ENV = "LEROBOT_HISTCQL_TEST_PAUSE_IN_SAVE"
-PAUSED_MARKER = "PAUSED"
 
 
-def remove_stale_staging(checkpoints_dir: Path) -> list[Path]:
+def remove_unpublished_checkpoints(checkpoints_dir: Path) -> list[Path]:
     """Delete the staging folders and links a killed run left behind; returns what was removed."""
     stale = sorted(checkpoints_dir.glob(f"{STAGING_PREFIX}*")) if checkpoints_dir.is_dir() else []
     for path in stale:
@@ -53,7 +48,7 @@ def point_link(link: Path, target_name: str) -> None:
     os.replace(tmp, link)
 
 
-def _publish(staging: Path, final: Path) -> None:
+def publish_folder(staging: Path, final: Path) -> None:
     """Rename the complete `staging` folder to `final`, replacing an older folder of that name."""
     if not final.exists():
         os.rename(staging, final)
@@ -64,16 +59,12 @@ def _publish(staging: Path, final: Path) -> None:
     shutil.rmtree(old)
 
 
-def _pause_if_asked(staging: Path, step: int) -> None:
-    if os.environ.get(PAUSE_IN_SAVE_ENV) == str(step):
-        (staging / PAUSED_MARKER).touch()
-        time.sleep(600)
-
-
 class CheckpointWriter:
     """Saves the run's policy, processors and training state; `save_step` moves `last`, `save_best` `best`.
 
     `before_save(step)` runs first and may raise: a checkpoint of a diverged policy is never written.
+    `before_publish(staging, step)` runs once the checkpoint is complete in its staging folder, just
+    before it is renamed into place (the tests kill the trainer there).
     """
 
     def __init__(
@@ -85,12 +76,14 @@ class CheckpointWriter:
         preprocessor,
         postprocessor,
         before_save: Callable[[int], None] = lambda step: None,
+        before_publish: Callable[[Path, int], None] = lambda staging, step: None,
     ) -> None:
         self.cfg = cfg
         self.output_dir = Path(cfg.output_dir)
         self.root = self.output_dir / CHECKPOINTS_DIR
         self._parts = (policy, optimizer, scheduler, preprocessor, postprocessor)
         self._before_save = before_save
+        self._before_publish = before_publish
 
     def _write(self, final: Path, step: int, extra: dict[str, dict] | None = None) -> None:
         self._before_save(step)
@@ -112,8 +105,8 @@ class CheckpointWriter:
         )
         for name, content in (extra or {}).items():
             (staging / name).write_text(json.dumps(content))
-        _pause_if_asked(staging, step)
-        _publish(staging, final)
+        self._before_publish(staging, step)
+        publish_folder(staging, final)
 
     def save_step(self, step: int) -> Path:
         """`checkpoints/<step>`, then `checkpoints/last` -> it."""

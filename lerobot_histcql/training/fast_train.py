@@ -23,6 +23,7 @@ import json
 import logging
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import torch
@@ -48,7 +49,7 @@ from lerobot_histcql.policies.config import DatasetFeatureError, HistcqlConfig
 from lerobot_histcql.training.checkpoints import (
     BestTracker,
     CheckpointWriter,
-    remove_stale_staging,
+    remove_unpublished_checkpoints,
 )
 from lerobot_histcql.training.config import FastTrainConfig
 from lerobot_histcql.training.curves import MetricsLog, plot_learning_curve
@@ -72,9 +73,15 @@ def is_due(step: int, freq: int, last_step: int) -> bool:
 
 
 class FastTrainer:
-    """One training run: `__init__` sets it up (or resumes it), `run` trains, evaluates and saves."""
+    """One training run: `__init__` sets it up (or resumes it), `run` trains, evaluates and saves.
 
-    def __init__(self, cfg: FastTrainConfig) -> None:
+    `before_publish(staging, step)` runs inside every checkpoint save, once the checkpoint is complete
+    in its staging folder and before it is renamed into place (see `CheckpointWriter`).
+    """
+
+    def __init__(
+        self, cfg: FastTrainConfig, before_publish: Callable[[Path, int], None] = lambda staging, step: None
+    ) -> None:
         cfg.validate()
         if cfg.policy is None:
             raise ValueError(
@@ -90,11 +97,11 @@ class FastTrainer:
         self.cfg = cfg
         self.device = torch.device(cfg.policy.device)
         self.output_dir = Path(cfg.output_dir)
-        remove_stale_staging(self.output_dir / CHECKPOINTS_DIR)
+        remove_unpublished_checkpoints(self.output_dir / CHECKPOINTS_DIR)
         self._load_data()
         self._build_policy()
         self._start_or_resume()
-        self._open_outputs()
+        self._open_outputs(before_publish)
         logging.info(
             f"lerobot-histcql-train: {cfg.policy.type}, {self.train_data.num_frames} train frames"
             f"{f', {self.val_data.num_frames} held-out' if self.val_data else ''}, batch {cfg.batch_size}, "
@@ -140,7 +147,7 @@ class FastTrainer:
         self.generator = torch.Generator(device=self.device)
         self.generator.manual_seed((self.cfg.seed or 0) + self.step)
 
-    def _open_outputs(self) -> None:
+    def _open_outputs(self, before_publish: Callable[[Path, int], None]) -> None:
         """Metrics log, checkpoint writer, best-checkpoint record, env evaluator and wandb."""
         cfg = self.cfg
         self.log = MetricsLog(self.output_dir / "metrics.jsonl")
@@ -159,6 +166,7 @@ class FastTrainer:
             self.preprocessor,
             self.postprocessor,
             before_save=self._raise_if_diverged,
+            before_publish=before_publish,
         )
         self.best = BestTracker(
             self.output_dir / CHECKPOINTS_DIR, self.val_data is not None and cfg.eval_steps > 0
