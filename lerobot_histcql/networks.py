@@ -4,7 +4,8 @@ Written once and composed by the five policy types (bc, bc_rnn, cql, cql_ext, cq
 
 - `mlp`: a plain ReLU multi-layer perceptron.
 - `EnsembleMLP` / `CriticEnsemble`: E critics evaluated as ONE batched computation (`torch.baddbmm` over
-  stacked weights), so two critics cost one kernel per layer instead of two.
+  stacked weights), so two critics cost one kernel per layer instead of two; its hand-written backward
+  sits next to `EnsembleMLP.reference_forward`, the same function in plain autograd ops.
 - `TanhGaussianActor`: the SAC actor of robomimic's CQL (tanh-squashed diagonal Gaussian).
 - `ActionHead`: the behaviour-cloning heads (deterministic, Gaussian, GMM).
 - History encoders: `StackEncoder` (the CQL-EXT window, flattened), `RNNEncoder` (LSTM or GRU), and
@@ -170,6 +171,32 @@ class EnsembleMLP(nn.Module):
         if detach_params:
             weights, biases = [w.detach() for w in weights], [b.detach() for b in biases]
         return _EnsembleMLPFunction.apply(x, pairs, *weights, *biases)
+
+    def reference_forward(
+        self, x: Tensor, pairs: Tensor | None = None, detach_params: bool = False
+    ) -> Tensor:
+        """What `forward` computes, in autograd's own ops: the inputs [x_b, pairs_bk] built, then
+        relu(... relu(x W_1 + b_1) ...) W_n + b_n for every member.
+
+        `forward` is this function with a hand-written backward (`_EnsembleMLPFunction`), faster and
+        lighter; this plain version is its definition, which the tests compare values and gradients with.
+        """
+        if x.dim() == 2:
+            x = x.unsqueeze(0).expand(self.ensemble_size, -1, -1)
+        if pairs is not None:
+            e, b, _ = x.shape
+            k = pairs.shape[0] // b
+            states = x.unsqueeze(2).expand(-1, -1, k, -1)
+            actions = pairs.view(b, k, -1).expand(e, -1, -1, -1)
+            x = torch.cat([states, actions], dim=-1).reshape(e, b * k, -1)
+        for i, layer in enumerate(self.layers):
+            weight, bias = layer.weight, layer.bias
+            if detach_params:
+                weight, bias = weight.detach(), bias.detach()
+            x = torch.baddbmm(bias, x, weight)
+            if i < len(self.layers) - 1:
+                x = F.relu(x)
+        return x
 
 
 class CriticEnsemble(nn.Module):

@@ -7,21 +7,13 @@ import sys
 
 import pytest
 import torch
-import torch.nn.functional as F  # noqa: N812
 
 from lerobot_histcql.networks import CriticEnsemble, EnsembleMLP, _EnsembleMLPFunction
 
 
 def reference_forward(mlp: EnsembleMLP, x: torch.Tensor, detach_params: bool) -> torch.Tensor:
-    """The same ensemble MLP composed from autograd's own ops."""
-    if x.dim() == 2:
-        x = x.unsqueeze(0).expand(mlp.ensemble_size, -1, -1)
-    for i, layer in enumerate(mlp.layers):
-        w, b = (layer.weight.detach(), layer.bias.detach()) if detach_params else (layer.weight, layer.bias)
-        x = torch.baddbmm(b, x, w)
-        if i < len(mlp.layers) - 1:
-            x = F.relu(x)
-    return x
+    """The same ensemble MLP composed from autograd's own ops: the reference kept next to it."""
+    return mlp.reference_forward(x, detach_params=detach_params)
 
 
 @pytest.mark.parametrize("input_rank", [2, 3])
@@ -122,6 +114,23 @@ def test_retained_cpu_memory_keeps_a_freed_activation_for_reuse():
     assert default_free < size
     # Retained, it stays in the heap as free space, ready for the next activation of that size.
     assert free >= size and arena >= size
+
+
+@pytest.mark.parametrize("detach_params", [False, True])
+def test_ensemble_mlp_on_state_action_pairs_matches_its_reference(detach_params):
+    """The split first layer (each state's part once for its K actions) against the built pairs."""
+    torch.manual_seed(4)
+    mlp = EnsembleMLP(2, 5 + 3, (8, 6), 1).double()
+    states = torch.randn(2, 4, 5, dtype=torch.double, requires_grad=True)
+    pairs = torch.randn(4 * 7, 3, dtype=torch.double, requires_grad=True)
+    out = mlp(states, pairs, detach_params=detach_params)
+    ref = mlp.reference_forward(states, pairs, detach_params=detach_params)
+    assert out.shape == ref.shape == (2, 4 * 7, 1)
+    torch.testing.assert_close(out, ref)
+    wrt = [states, pairs] + ([] if detach_params else list(mlp.parameters()))
+    g = torch.randn_like(out)
+    for got, want in zip(torch.autograd.grad(out, wrt, g), torch.autograd.grad(ref, wrt, g), strict=True):
+        torch.testing.assert_close(got, want)
 
 
 def test_ensemble_mlp_under_autocast_matches_autograd():
