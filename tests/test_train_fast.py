@@ -330,6 +330,25 @@ def test_bc_warm_start_evaluations_count_neither_for_the_maximum_nor_for_best(ma
     assert [(e["step"], e.get("warm_start", False)) for e in resumed] == [(4, True), (8, False), (12, False)]
 
 
+def test_a_policy_type_of_another_package_is_refused_in_one_line(tmp_path):
+    """The trainer relies on `HistcqlPolicy`: LeRobot's own types are for `lerobot-train`."""
+    args = [
+        str(BIN / "lerobot-histcql-train"),
+        "--policy.type=act",
+        "--policy.device=cpu",
+        "--policy.push_to_hub=false",
+        "--dataset.repo_id=test/none",
+        f"--output_dir={tmp_path / 'run'}",
+    ]
+    proc = subprocess.run(args, cwd=tmp_path, env=cli_env(), capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 1
+    assert proc.stderr.strip().splitlines()[-1] == (
+        "lerobot-histcql-train: error: policy type 'act' is not one of this package's "
+        "(bc, bc_rnn, cql, cql_ext, cql_rnn): train it with lerobot-train"
+    )
+    assert not (tmp_path / "run").exists()
+
+
 def test_each_evaluation_has_its_own_seeds():
     from lerobot_histcql.training.evaluation import evaluation_start_seed
 

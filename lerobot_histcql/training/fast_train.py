@@ -89,8 +89,8 @@ class FastTrainer:
             )
         if not isinstance(cfg.policy, HistcqlConfig):
             raise UnsupportedPolicyError(
-                f"lerobot-histcql-train trains the policy types {', '.join(POLICY_TYPES)}, not "
-                f"{cfg.policy.type}: train that one with lerobot-train"
+                f"policy type '{cfg.policy.type}' is not one of this package's ({', '.join(POLICY_TYPES)}): "
+                "train it with lerobot-train"
             )
         if cfg.seed is not None:
             set_seed(cfg.seed)
