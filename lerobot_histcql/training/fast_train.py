@@ -21,9 +21,9 @@ continues it), plus:
 
 import json
 import logging
-import os
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import torch
@@ -38,13 +38,18 @@ from lerobot.utils.random_utils import set_seed
 from lerobot.utils.utils import init_logging
 from tqdm import tqdm
 
+from lerobot_histcql.atomic import atomic_write_json
 from lerobot_histcql.data.in_memory import InMemoryWindowDataset
 from lerobot_histcql.diagnostics import CriticDiagnostics
-from lerobot_histcql.policies.config import DatasetFeatureError
+from lerobot_histcql.envs.base import NamedStateEnvConfig
+from lerobot_histcql.model_card import SUMMARY_FILE
+from lerobot_histcql.policies import POLICY_TYPES
+from lerobot_histcql.policies.base import HistcqlPolicy
+from lerobot_histcql.policies.config import DatasetFeatureError, HistcqlConfig
 from lerobot_histcql.training.checkpoints import (
     BestTracker,
     CheckpointWriter,
-    remove_stale_staging,
+    remove_unpublished_checkpoints,
 )
 from lerobot_histcql.training.config import FastTrainConfig
 from lerobot_histcql.training.curves import MetricsLog, plot_learning_curve
@@ -55,8 +60,11 @@ from lerobot_histcql.training.metrics import (
     raise_if_parameters_non_finite,
 )
 from lerobot_histcql.training.processors import make_training_processors
+from lerobot_histcql.warm_start import WARM_START_KEY, is_warm_start, method_max_success
 
-SUMMARY_FILE = "summary.json"
+
+class UnsupportedPolicyError(ValueError):
+    """The policy type is not one of this package's (the trainer relies on `HistcqlPolicy`)."""
 
 
 def is_due(step: int, freq: int, last_step: int) -> bool:
@@ -64,30 +72,36 @@ def is_due(step: int, freq: int, last_step: int) -> bool:
     return (freq > 0 and step % freq == 0) or step == last_step
 
 
-def method_max_success(evaluations: list[dict]) -> float | None:
-    """The run's maximum success over its evaluations, those of a BC warm start left out."""
-    return max((e["success_rate"] for e in evaluations if not e.get("warm_start")), default=None)
-
-
 class FastTrainer:
-    """One training run: `__init__` sets it up (or resumes it), `run` trains, evaluates and saves."""
+    """One training run: `__init__` sets it up (or resumes it), `run` trains, evaluates and saves.
 
-    def __init__(self, cfg: FastTrainConfig) -> None:
+    `before_publish(staging, step)` runs inside every checkpoint save, once the checkpoint is complete
+    in its staging folder and before it is renamed into place (see `CheckpointWriter`).
+    """
+
+    def __init__(
+        self, cfg: FastTrainConfig, before_publish: Callable[[Path, int], None] = lambda staging, step: None
+    ) -> None:
         cfg.validate()
         if cfg.policy is None:
             raise ValueError(
                 "lerobot-histcql-train trains policies: pass --policy.type=... or --policy.path=..."
+            )
+        if not isinstance(cfg.policy, HistcqlConfig):
+            raise UnsupportedPolicyError(
+                f"policy type '{cfg.policy.type}' is not one of this package's ({', '.join(POLICY_TYPES)}): "
+                "train it with lerobot-train"
             )
         if cfg.seed is not None:
             set_seed(cfg.seed)
         self.cfg = cfg
         self.device = torch.device(cfg.policy.device)
         self.output_dir = Path(cfg.output_dir)
-        remove_stale_staging(self.output_dir / CHECKPOINTS_DIR)
+        remove_unpublished_checkpoints(self.output_dir / CHECKPOINTS_DIR)
         self._load_data()
         self._build_policy()
         self._start_or_resume()
-        self._open_outputs()
+        self._open_outputs(before_publish)
         logging.info(
             f"lerobot-histcql-train: {cfg.policy.type}, {self.train_data.num_frames} train frames"
             f"{f', {self.val_data.num_frames} held-out' if self.val_data else ''}, batch {cfg.batch_size}, "
@@ -107,11 +121,15 @@ class FastTrainer:
     def _build_policy(self) -> None:
         """Policy, processors, optimizer and scheduler, as `lerobot-train` makes them."""
         cfg = self.cfg
-        self.policy = make_policy(cfg=cfg.policy, ds_meta=self.dataset_meta, rename_map=cfg.rename_map)
-        if hasattr(self.policy, "metrics_as_floats"):
-            self.policy.metrics_as_floats = False  # keep metrics on the device; read them back when logging
-        if cfg.env is not None:
-            self._check_env_composition()
+        # A `HistcqlPolicy` (the config was checked): the trainer uses only what that base documents.
+        self.policy: HistcqlPolicy = make_policy(
+            cfg=cfg.policy, ds_meta=self.dataset_meta, rename_map=cfg.rename_map
+        )
+        self.policy.metrics_as_floats = False  # keep metrics on the device; read them back when logging
+        if isinstance(cfg.env, NamedStateEnvConfig) and cfg.env.feature_names:
+            self.policy.check_environment(
+                cfg.env.feature_names
+            )  # fail before training, not at the first rollout
         self.preprocessor, self.postprocessor = make_training_processors(
             cfg, self.policy, self.dataset_meta, self.device
         )
@@ -129,7 +147,7 @@ class FastTrainer:
         self.generator = torch.Generator(device=self.device)
         self.generator.manual_seed((self.cfg.seed or 0) + self.step)
 
-    def _open_outputs(self) -> None:
+    def _open_outputs(self, before_publish: Callable[[Path, int], None]) -> None:
         """Metrics log, checkpoint writer, best-checkpoint record, env evaluator and wandb."""
         cfg = self.cfg
         self.log = MetricsLog(self.output_dir / "metrics.jsonl")
@@ -148,6 +166,7 @@ class FastTrainer:
             self.preprocessor,
             self.postprocessor,
             before_save=self._raise_if_diverged,
+            before_publish=before_publish,
         )
         self.best = BestTracker(
             self.output_dir / CHECKPOINTS_DIR, self.val_data is not None and cfg.eval_steps > 0
@@ -158,12 +177,6 @@ class FastTrainer:
             from lerobot.common.wandb_utils import WandBLogger
 
             self.wandb_logger = WandBLogger(cfg)
-
-    def _check_env_composition(self) -> None:
-        names = getattr(self.cfg.env, "feature_names", None)
-        check = getattr(self.policy.config, "check_environment", None)
-        if names and callable(check):
-            check(names)
 
     # ---- the loop ------------------------------------------------------------------------------------
 
@@ -221,8 +234,7 @@ class FastTrainer:
         self.optimizer.zero_grad(set_to_none=True)
         if self.scheduler is not None:
             self.scheduler.step()
-        if callable(getattr(self.policy, "update", None)):
-            self.policy.update()
+        self.policy.update()
         self.step += 1
         self.metrics.add(self.step, loss, info)  # stays on the device
 
@@ -253,7 +265,7 @@ class FastTrainer:
     def _evaluate_in_env(self) -> dict:
         ev = self.env_evaluator(self.policy, self.preprocessor, self.postprocessor, self.step)
         entry = self._evaluation_entry(self.step, ev)
-        warm_start = entry.get("warm_start", False)
+        warm_start = entry.get(WARM_START_KEY, False)
         self.evaluations.append(entry)
         max_success = method_max_success(self.evaluations)
         logging.info(
@@ -268,17 +280,14 @@ class FastTrainer:
         return record if max_success is None else record | {"eval/max_success_rate": max_success}
 
     def _evaluation_entry(self, step: int, ev: dict) -> dict:
-        """One evaluation as the summary lists it, from a fresh one or from a logged record on resume.
-
-        During a CQL actor's BC warm start the rollouts measure BC, not the method: kept in the log,
-        left out of the maximum and of `best`. Derived from the step, so a resumed run marks them too.
-        """
+        """One evaluation as the summary lists it, from a fresh one or from a logged record on resume;
+        marked when it falls in the BC warm start (`lerobot_histcql.warm_start`)."""
         entry = {
             "step": step,
             **{k: ev.get(k) for k in ("success_rate", "n_episodes", "start_seed", "video")},
         }
-        if step <= getattr(self.cfg.policy, "bc_start_steps", 0):
-            entry["warm_start"] = True
+        if is_warm_start(step, self.policy.warm_start_steps):
+            entry[WARM_START_KEY] = True
         return entry
 
     def _offer_best(self, metric: str, value: float) -> None:
@@ -323,9 +332,7 @@ class FastTrainer:
             "evaluations": self.evaluations,
             "learning_curve": str(self._plot()),
         }
-        tmp = self.output_dir / f".{SUMMARY_FILE}.tmp"
-        tmp.write_text(json.dumps(summary, indent=2))
-        os.replace(tmp, self.output_dir / SUMMARY_FILE)
+        atomic_write_json(self.output_dir / SUMMARY_FILE, summary)
         logging.info(f"done: {json.dumps({k: v for k, v in summary.items() if k != 'evaluations'})}")
         if self.cfg.policy.push_to_hub:
             self._push_to_hub()
@@ -358,7 +365,7 @@ def main() -> None:
     register_third_party_plugins()
     try:
         _cli()
-    except (NonFiniteTrainingError, DatasetFeatureError) as e:
+    except (NonFiniteTrainingError, DatasetFeatureError, UnsupportedPolicyError) as e:
         sys.exit(f"lerobot-histcql-train: error: {e}")
 
 
