@@ -160,7 +160,7 @@ DEMONSTRATORS = {"machine": MachineDemonstrator, "human": HumanDemonstrator}
 # Per-task settings that differ from the dataclass defaults, one entry per task. They calibrate the
 # demo lengths toward thesis Table 6.4 (mean +- std steps, human / machine: OpenDrawer 47 +- 17 /
 # 11 +- 1, OpenDoor 73 +- 15 / 73 +- 62, PourCup 102 +- 22 / 35 +- 50, LiftObject 91 +- 32 /
-# 19 +- 0) and keep the success rates high; the measured lengths are in the README.
+# 19 +- 0) and keep the success rates high; the measured lengths are in benchmarks/results/study/report/table_6_4.md.
 # - OpenDrawer: the defaults. The machine cannot be as short as the thesis' 11 steps here: curling
 #   the fingers from 0.6 to the 1.4 rad hook takes >= 8 steps at FINGER_STEP, and pulling 20 cm
 #   >= 8 more at POS_STEP.
