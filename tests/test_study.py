@@ -23,9 +23,11 @@ import yaml
 from helpers import cli_env, console_script, run_cli
 
 from lerobot_histcql.study.cli import packaged_specs
+from lerobot_histcql.study.datasets import demo_record
+from lerobot_histcql.study.outputs import read_training
 from lerobot_histcql.study.report import parse_pm, smooth, thesis_numbers
-from lerobot_histcql.study.runner import demo_record, read_training, wilson_interval
 from lerobot_histcql.study.spec import SpecError, load_study
+from lerobot_histcql.study.stats import wilson_interval
 
 TINY = {
     "name": "tiny",
@@ -447,7 +449,7 @@ def test_data_only_study_reports_demo_lengths(tiny_study, tmp_path):
 def test_scan_report_picks_the_best_value_and_flags_cells_that_never_succeeded(tmp_path):
     from lerobot_histcql.study.cli import study_record
     from lerobot_histcql.study.report import build_report
-    from lerobot_histcql.study.runner import write_json_atomic
+    from lerobot_histcql.atomic import atomic_write_json as write_json_atomic
 
     scan = {"parameters": {"actor_lr": {"flag": "policy.actor_lr", "values": [1e-3, 1e-2]}}}
     spec = write_spec(

@@ -112,7 +112,7 @@ def _run_spec_from_record(data: dict):
         keys = {k: None if (v := ds.pop(k)) is None else tuple(v) for k in ("state_keys", "env_state_keys")}
         dataset = spec.RobomimicDatasetSpec(**ds, **keys, demo_args=demo_args)
     else:
-        dataset = spec.DatasetSpec(**(ds | {"obs_types": tuple(ds["obs_types"])}), demo_args=demo_args)
+        dataset = spec.GraspDatasetSpec(**(ds | {"obs_types": tuple(ds["obs_types"])}), demo_args=demo_args)
     m = data["method"]
     method = spec.MethodSpec(m["name"], m["policy"], m["preset"], tuple(m["overrides"].items()), m["goal"])
     ev = dict(data["evaluation"])

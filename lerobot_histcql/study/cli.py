@@ -23,8 +23,9 @@ import argparse
 import sys
 from pathlib import Path
 
-from lerobot_histcql.study.runner import StageFailed
-from lerobot_histcql.study.spec import SpecError, Study, load_study
+from lerobot_histcql.study.processes import StageFailed
+from lerobot_histcql.study.records import RecordError, study_record
+from lerobot_histcql.study.spec import SpecError, load_study
 
 SPECS_DIR = Path(__file__).with_name("specs")
 
@@ -44,25 +45,10 @@ def resolve_spec(spec: str) -> Path:
     )
 
 
-def study_record(study: Study, runs: list) -> dict:
-    """What `report` needs to lay the study out, written to DIR/studies/<name>.json."""
-    return {
-        "name": study.name,
-        "title": study.title,
-        "thesis": study.thesis,
-        "spec": study.source,
-        "table": vars(study.table),
-        "figures": [vars(f) for f in study.figures],
-        "scan": [{"name": p.name, "flag": p.flag, "values": list(p.values)} for p in study.scan],
-        "methods": [{"name": m.name, "policy": m.policy, "goal": m.goal} for m in study.methods],
-        "datasets": [d.to_dict() for d in study.datasets],
-        "runs": [r.to_dict() for r in runs],
-    }
-
-
 def cmd_run(args: argparse.Namespace) -> int:
     from lerobot_histcql.study.launchers import prepare_datasets, run_local, run_ray
-    from lerobot_histcql.study.runner import DONE, provenance, write_json_atomic
+    from lerobot_histcql.study.provenance import provenance
+    from lerobot_histcql.study.records import DONE, write_record
     from lerobot_histcql.study.store import import_runs
 
     study = load_study(resolve_spec(args.spec), args.set, args.preset, args.dataset_file)
@@ -70,7 +56,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     out: Path = args.out.resolve()
     (out / "studies").mkdir(parents=True, exist_ok=True)
     runs = study.runs() if study.trains else []
-    write_json_atomic(out / "studies" / f"{study.name}.json", study_record(study, runs))
+    write_record(out / "studies" / f"{study.name}.json", study_record(study, runs))
     for store in args.reuse:
         reused = import_runs(store.resolve(), out, [r.id for r in runs])
         print(f"{study.name}: {len(reused)} finished runs taken from {store}")
@@ -161,7 +147,7 @@ def main(argv: list[str] | None = None) -> int:
         for name, path in packaged_specs().items():
             print(f"{name}: {load_study(path).title}")
         return 0
-    except (SpecError, ValueError) as e:
+    except (SpecError, RecordError, ValueError) as e:
         print(f"lerobot-histcql-study: {e}", file=sys.stderr)
         return 2
     except StageFailed as e:  # a dataset could not be made: no run can start

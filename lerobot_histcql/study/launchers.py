@@ -15,8 +15,12 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from lerobot_histcql.study.runner import DONE, StageFailed, execute_run, prepare_dataset
-from lerobot_histcql.study.spec import DatasetSpec, RunSpec
+from lerobot_histcql.study.datasets import prepare_dataset
+from lerobot_histcql.study.model import RunSpec
+from lerobot_histcql.study.processes import StageFailed
+from lerobot_histcql.study.records import DONE
+from lerobot_histcql.study.runner import execute_run
+from lerobot_histcql.study.sources import DataSource
 
 POLL_S = 2.0
 
@@ -81,11 +85,11 @@ def _split_done(runs: list[RunSpec], root: Path) -> tuple[list[RunSpec], list[di
     return [r for r in runs if r.id not in done], [{"id": i, "status": "skipped"} for i in sorted(done)]
 
 
-def _unique_datasets(runs: list[RunSpec]) -> list[DatasetSpec]:
+def _unique_datasets(runs: list[RunSpec]) -> list[DataSource]:
     return list({r.dataset.dataset_id: r.dataset for r in runs}.values())
 
 
-def prepare_datasets(datasets: list[DatasetSpec], root: Path, jobs: int, progress: bool = True) -> None:
+def prepare_datasets(datasets: list[DataSource], root: Path, jobs: int, progress: bool = True) -> None:
     """Record and convert `datasets`, `jobs` at a time (each dataset once, however many runs use it)."""
     with ThreadPoolExecutor(max_workers=jobs) as pool:
         futures = [pool.submit(prepare_dataset, d, root, threads_per_job(jobs)) for d in datasets]

@@ -16,7 +16,7 @@ from pathlib import Path
 
 from filelock import FileLock, Timeout
 
-from lerobot_histcql.study.runner import DONE
+from lerobot_histcql.study.records import DONE
 
 # Everything of a run but its checkpoints, videos, plots and logs; `done` last, as the runner writes it.
 RUN_FILES = (
