@@ -9,6 +9,7 @@ moved any id would make the store useless for `run --reuse`; these tests fail fi
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -140,3 +141,22 @@ def test_every_stored_run_maps_back_to_its_folder(store):
         data = json.loads(path.read_text())
         assert data["id"] == path.parent.name
         assert _run_spec_from_record(data).id == data["id"], path
+
+
+def test_informational_fields_change_no_run_id(monkeypatch):
+    """A field added to what the records show (`to_dict`) is not part of any run's identity."""
+    from lerobot_histcql.study import model, sources
+
+    spec = packaged_specs()["table_6_6"]
+    before = _ids(load_study(spec))
+    for cls in (sources.GraspDatasetSpec, sources.RobomimicDatasetSpec, model.EvalSpec, model.MethodSpec):
+        to_dict = cls.to_dict
+        monkeypatch.setattr(cls, "to_dict", lambda self, f=to_dict: f(self) | {"note": "informational"})
+    after = load_study(spec)
+    assert after.runs()[0].to_dict()["dataset"]["note"] == "informational"
+    assert _ids(after) == before
+    # a label names a table cell, not a result
+    run = after.runs()[0]
+    relabelled = dataclasses.replace(run, dataset=dataclasses.replace(run.dataset, label="another"))
+    assert relabelled.id == run.id
+    assert dataclasses.replace(run, seed=run.seed + 1).id != run.id  # while a setting does change it

@@ -9,9 +9,10 @@
 # Batch 128, 20,000 updates with 20 rollouts every 2,000. Everything else as in cql_thesis_human.yaml.
 # On the demos of the calibrated human proxy (Table 6.4) these settings alone stay below 0.8 within
 # 20,000 updates (0.65, 0.65); with a 2,000-update BC warm start, --policy.bc_start_steps=2000, they
-# reach 1.00, 0.95 and 0.90 after it (the cql_cpu_search study spec). The study's `cpu` preset adds
-# that warm start; it is kept out of this file so that d3rlpy's CQL, which has none, can be run
-# on exactly these settings (benchmarks/peer_d3rlpy.py).
+# reach 1.00, 0.95 and 0.90 after it (the cql_cpu_search study spec). That is cql_cpu_warm_start.yaml,
+# the training preset of the study's `cpu` preset (what the README reports as `cpu`); the warm start
+# is kept out of this file so that d3rlpy's CQL, which has none, can be run on exactly these settings
+# (benchmarks/peer_d3rlpy.py).
 policy:
   actor_layer_dims: [1024, 1024]
   critic_layer_dims: [128, 128]
