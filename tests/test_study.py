@@ -447,9 +447,9 @@ def test_data_only_study_reports_demo_lengths(tiny_study, tmp_path):
 
 
 def test_scan_report_picks_the_best_value_and_flags_cells_that_never_succeeded(tmp_path):
+    from lerobot_histcql.atomic import atomic_write_json as write_json_atomic
     from lerobot_histcql.study.cli import study_record
     from lerobot_histcql.study.report import build_report
-    from lerobot_histcql.atomic import atomic_write_json as write_json_atomic
 
     scan = {"parameters": {"actor_lr": {"flag": "policy.actor_lr", "values": [1e-3, 1e-2]}}}
     spec = write_spec(
