@@ -483,8 +483,9 @@ def main(argv: list[str] | None = None) -> None:
         fail("d3rlpy is not importable: run this with /tmp/bench-venv/bin/python (recipe in bench_cql.py)")
     from tqdm import tqdm
 
-    from lerobot_histcql.study.runner import wilson_interval, write_json_atomic
+    from lerobot_histcql.atomic import atomic_write_json
     from lerobot_histcql.study.spec import EvalSpec
+    from lerobot_histcql.study.stats import wilson_interval
     from lerobot_histcql.training.evaluation import evaluation_start_seed
     from lerobot_histcql.training.fast_train import is_due
 
@@ -589,7 +590,7 @@ def main(argv: list[str] | None = None) -> None:
             "max_success": ours_result.get("max_success"),
             "final_success": (ours_result.get("last_eval") or {}).get("success_rate"),
         }
-    write_json_atomic(args.out, result)
+    atomic_write_json(args.out, result)
     print(
         f"d3rlpy CQL: max success {_fmt(result['max_success'])}, final {final['success_rate']:.2f} "
         f"({final['successes']}/{final['n_episodes']} from seed {final_seed}), "

@@ -54,9 +54,6 @@ PARSER_PATH_FLAGS = {"--policy.path"}
 # against .ci/run below). Everything else must be the project's or the venv's.
 TRANSPARENT = {"sudo"}
 SYSTEM_TOOLS = {"apt-get"}
-# The report index `lerobot-histcql-study report` is about to write (issue 34): linked already, and
-# allowed to be missing until the committed report has it. Remove the entry once it does.
-PENDING_LINK_TARGETS = {ROOT / "benchmarks/results/study/report/index.md"}
 
 FLAG = re.compile(r"(?<![\w-])--[A-Za-z][\w.-]*")
 FENCE = re.compile(r"^ *```(\w*)\n(.*?)^ *```", re.M | re.S)
@@ -364,8 +361,7 @@ def test_every_relative_link_resolves():
             path_part, _, anchor = target.partition("#")
             path = (page.parent / path_part).resolve() if path_part else page
             if not path.exists():
-                if path not in PENDING_LINK_TARGETS:
-                    broken.append(f"{page.relative_to(ROOT)}: {target}")
+                broken.append(f"{page.relative_to(ROOT)}: {target}")
                 continue
             if anchor and path.suffix == ".md":
                 headings = re.findall(r"^#+ (.+)$", FENCE.sub("", path.read_text()), re.M)

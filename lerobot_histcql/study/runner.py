@@ -31,11 +31,8 @@ from lerobot_histcql.study.model import RunSpec
 from lerobot_histcql.study.outputs import read_reevaluation, read_training
 from lerobot_histcql.study.processes import StageFailed, run_command
 from lerobot_histcql.study.records import DONE, ReEvaluation, RunResult, read_json, read_record, write_result
-from lerobot_histcql.study.stats import wilson_interval
 
-# benchmarks/peer_d3rlpy.py imports these two from here; their homes are `stats` and `atomic`.
-write_json_atomic = atomic_write_json
-__all__ = ["DONE", "StageFailed", "execute_run", "prepare_dataset", "wilson_interval", "write_json_atomic"]
+__all__ = ["DONE", "StageFailed", "execute_run", "prepare_dataset"]
 
 
 def _checkpoint(run_dir: Path, which: str) -> Path:
