@@ -75,17 +75,7 @@ class EvalSpec:
         }
 
     def to_dict(self) -> dict:
-        return {
-            "every": self.every,
-            "episodes": self.episodes,
-            "final_episodes": self.final_episodes,
-            "checkpoints": list(self.checkpoints),
-            "seed_base": self.seed_base,
-            "batch_size": self.batch_size,
-            "validation_split": self.validation_split,
-            "validation_every": self.validation_every,
-            "env_overrides": dict(self.env_overrides),
-        }
+        return dict(self.identity)  # every field decides the result
 
 
 @dataclass(frozen=True)

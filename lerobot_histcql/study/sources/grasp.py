@@ -91,17 +91,7 @@ class GraspDatasetSpec:
         }
 
     def to_dict(self) -> dict:
-        return {
-            "task": self.task,
-            "demonstrator": self.demonstrator,
-            "num_demos": self.num_demos,
-            "demo_seed": self.demo_seed,
-            "obs_types": list(self.obs_types),
-            "label": self.label,
-            "demo_args": dict(self.demo_args),
-            "demos_id": self.demos_id,
-            "dataset_id": self.dataset_id,
-        }
+        return self.identity | {"label": self.label}
 
     def with_file(self, file: Path, where: str) -> GraspDatasetSpec:
         raise TypeError(f"{where}: gym-grasp demos are recorded, not given by path")

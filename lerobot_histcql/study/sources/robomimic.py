@@ -139,23 +139,7 @@ class RobomimicDatasetSpec:
         }
 
     def to_dict(self) -> dict:
-        return {
-            "source": self.kind,
-            "task": self.task,
-            "demonstrator": self.demonstrator,
-            "generated": self.generated,
-            "num_demos": self.num_demos,
-            "demo_seed": self.demo_seed,
-            "demo_args": dict(self.demo_args),
-            "file": self.file,
-            "file_sha256": self.file_sha256,
-            "file_size": self.file_size,
-            "state_keys": _listed(self.state_keys),
-            "env_state_keys": _listed(self.env_state_keys),
-            "label": self.label,
-            "demos_id": None if self.pending else self.demos_id,
-            "dataset_id": None if self.pending else self.dataset_id,
-        }
+        return self.identity | {"file": self.file, "label": self.label}
 
     def with_file(self, file: Path, where: str) -> RobomimicDatasetSpec:
         """This dataset reading `file`: checked to be a robomimic file of its task, known by its content."""
