@@ -1,6 +1,7 @@
-"""The CQL(H) objective with robomimic's semantics, written once for cql, cql_ext and cql_rnn.
+"""The CQL(H) objective with robomimic's semantics, written once for cql, cql_ext and cql_rnn, and with the
+Cal-QL floor (step 3') for calql, calql_ext and calql_rnn.
 
-The three policy types differ only in what the actor and the critics read (the current observation, a
+The three policy types of each family differ only in what the actor and the critics read (the current observation, a
 stacked window, or an RNN over (o, a_prev, r_prev) steps). They hand `CQLAgent.loss` a `CQLBatch` of
 already-encoded inputs. One method per loss term, in this order: `critic_loss` (steps 1-4),
 `cql_weight_loss` (4), `actor_loss` (5), `temperature_loss` (6):
@@ -10,6 +11,10 @@ already-encoded inputs. One method per loss term, in this order: `critic_loss` (
   2. TD error per critic:                   L_TD,i = E[(Q_i(s, a) - y)^2]   (masked where no target exists)
   3. CQL(H) gap per critic, importance-sampled log-sum-exp over N uniform, N pi(.|s) and N pi(.|s') actions:
        gap_i = E_s[ log sum_j exp(Q_i(s, a_j) - log mu(a_j|s)) ] - E_(s,a)~D[ Q_i(s, a) ]
+  3'. Cal-QL (Nakamoto et al. 2023, eq. (5.1) and Algorithm 1), only when the batch has `mc_return`:
+     the policy samples' values enter the log-sum-exp as max(Q_i(s, a_j), V_mu(s)), V_mu(s) the
+     Monte-Carlo return of the data from s, so the critics are not pushed below the data's own return
+     (the uniform samples and Q(s, a_data) are left as they are, as in CORL's and d3rlpy's Cal-QL)
   4. Lagrangian CQL weight:                 L_CQL,i = w * (min_q_weight * gap_i - target_q_gap),
                                             w = clamp(exp(log w), 0, 1e6) trained to maximise sum_i L_CQL,i
   5. Actor (SAC):                           L_pi = E[ alpha log pi(a~|s) - min_i Q_i(s, a~) ],  a~ ~ pi(.|s)
@@ -51,7 +56,8 @@ class CQLBatch:
     critic_obs / critic_next_obs: the critic encoder's input at s and s'.
     action [B, A] in [-1, 1]; reward [B]; done [B] (1: the episode terminated after this transition, so
     nothing is bootstrapped); td_mask [B] (0: no TD target at all, e.g. the last frame of a truncated
-    episode, whose s' is not in the data).
+    episode, whose s' is not in the data); mc_return [B] (Cal-QL only): the discounted Monte-Carlo
+    return of the data from s to the end of its episode, the floor of step 3'; None for plain CQL.
     """
 
     actor_obs: Tensor
@@ -62,6 +68,7 @@ class CQLBatch:
     reward: Tensor
     done: Tensor
     td_mask: Tensor
+    mc_return: Tensor | None = None
 
 
 def bellman_target(reward: Tensor, done: Tensor, next_q: Tensor, discount: float) -> Tensor:
@@ -91,6 +98,17 @@ def cql_gap(
     log_uniform_density = action_dim * math.log(0.5)
     q_cat = torch.cat([q_rand - log_uniform_density, q_next - log_prob_next, q_curr - log_prob_curr], dim=-1)
     return torch.logsumexp(q_cat, dim=-1).mean(-1) - q_data.mean(-1)
+
+
+def calibrated(q_curr: Tensor, q_next: Tensor, mc_return: Tensor) -> tuple[Tensor, Tensor, dict[str, Tensor]]:
+    """(3') Cal-QL: the policy samples' values q_curr, q_next [E, B, N] floored at mc_return [B].
+
+    Where Q_i(s, a_pi) lies below the floor, max() passes no gradient: the push-down stops there. Also
+    returns `calql_floor_rate`, the fraction of those values the floor replaced (CORL's `bound_rate`).
+    """
+    floor = mc_return.reshape(1, -1, 1)
+    rate = torch.cat([q_curr < floor, q_next < floor], dim=-1).float().mean().detach()
+    return torch.maximum(q_curr, floor), torch.maximum(q_next, floor), {"calql_floor_rate": rate}
 
 
 class CQLAgent(nn.Module):
@@ -252,6 +270,9 @@ class CQLAgent(nn.Module):
         q_all = self.critic(z, candidates)  # [E, B, 1 + 3N]
         q_data = q_all[..., 0]
         q_rand, q_curr, q_next = q_all[..., 1:].split(n, dim=-1)
+        calibration = {}
+        if b.mc_return is not None:
+            q_curr, q_next, calibration = calibrated(q_curr, q_next, b.mc_return)
 
         # (2) TD error, summed over critics (each critic gets the gradient of its own TD loss).
         td_err = (
@@ -271,7 +292,7 @@ class CQLAgent(nn.Module):
             "q_data": q_data.mean().detach(),
             "q_target": y.mean(),
             "cql_weight": self.cql_weight.detach(),
-        }
+        } | calibration
         return loss, cql_term.detach(), info
 
     def cql_weight_loss(self, cql_term: Tensor) -> Tensor:

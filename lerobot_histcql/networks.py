@@ -1,8 +1,8 @@
 """Shared network building blocks for every policy in this package.
 
-Written once and composed by the five policy types (bc, bc_rnn, cql, cql_ext, cql_rnn):
+Written once and composed by the policy types (bc, bc_rnn, the CQL, Cal-QL and IQL families):
 
-- `mlp`: a plain ReLU multi-layer perceptron.
+- `mlp`: a plain ReLU multi-layer perceptron; `StateValue`: V(z), an `mlp` with one output (IQL).
 - `EnsembleMLP` / `CriticEnsemble`: E critics evaluated as ONE batched computation (`torch.baddbmm` over
   stacked weights), so two critics cost one kernel per layer instead of two; its hand-written backward
   sits next to `EnsembleMLP.reference_forward`, the same function in plain autograd ops.
@@ -43,6 +43,17 @@ def mlp(in_dim: int, hidden_dims: Sequence[int], out_dim: int | None = None) -> 
 def mlp_out_dim(in_dim: int, hidden_dims: Sequence[int]) -> int:
     """Width of the features an `mlp(in_dim, hidden_dims)` trunk produces."""
     return hidden_dims[-1] if len(hidden_dims) else in_dim
+
+
+class StateValue(nn.Module):
+    """A state-value head V(z) over an observation embedding: z [B, Z] -> [B] (IQL's V_psi)."""
+
+    def __init__(self, in_dim: int, hidden_dims: Sequence[int]) -> None:
+        super().__init__()
+        self.net = mlp(in_dim, hidden_dims, 1)
+
+    def forward(self, z: Tensor) -> Tensor:
+        return self.net(z)[..., 0]
 
 
 # --------------------------------------------------------------------------------------------------------

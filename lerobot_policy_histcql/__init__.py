@@ -2,8 +2,8 @@
 
 LeRobot's `register_third_party_plugins()` imports every installed distribution whose name starts
 with `lerobot_policy_`, using that name as the module. Importing this module registers everything
-lerobot-histcql adds: the policy types bc, bc_rnn, cql, cql_ext and cql_rnn, and the env
-configs `grasp` and `robomimic` (`--env.type=...`).
+lerobot-histcql adds: the policy types bc, bc_rnn, cql, cql_ext, cql_rnn, calql, calql_ext,
+calql_rnn, iql, iql_ext and iql_rnn, and the env configs `grasp` and `robomimic` (`--env.type=...`).
 """
 
 import lerobot_histcql.envs.grasp  # noqa: F401

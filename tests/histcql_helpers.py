@@ -16,9 +16,14 @@ OUTPUTS = {"action": PolicyFeature(FeatureType.ACTION, (ACTION_DIM,))}
 
 def tiny_kwargs(policy_type: str) -> dict:
     """Small networks so that every test runs in well under a second on two cores."""
-    if policy_type in ("cql", "cql_ext", "cql_rnn"):
+    if policy_type in ("cql", "cql_ext", "cql_rnn", "calql", "calql_ext", "calql_rnn"):
         kw = {"actor_layer_dims": (16, 16), "critic_layer_dims": (16, 16), "num_random_actions": 3}
-        if policy_type == "cql_rnn":
+        if policy_type.endswith("_rnn"):
+            kw |= {"critic_rnn_hidden_dim": 8, "actor_rnn_hidden_dim": 8}
+        return kw
+    if policy_type in ("iql", "iql_ext", "iql_rnn"):
+        kw = {"actor_layer_dims": (16, 16), "critic_layer_dims": (16, 16), "value_layer_dims": (16, 16)}
+        if policy_type == "iql_rnn":
             kw |= {"critic_rnn_hidden_dim": 8, "actor_rnn_hidden_dim": 8}
         return kw
     if policy_type == "bc":

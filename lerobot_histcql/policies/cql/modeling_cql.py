@@ -2,7 +2,9 @@
 
 `CQLPolicy` is also the base of `cql_ext` and `cql_rnn`: those override only how a batch is turned into
 encoder inputs (`_transitions`), which encoders are built (`_make_encoders`) and what the actor reads at
-rollout (`_rollout_actor_input`). The loss itself is `lerobot_histcql.cql_objective.CQLAgent.loss`.
+rollout (`_rollout_actor_input`). The loss itself is `lerobot_histcql.cql_objective.CQLAgent.loss`. The
+Cal-QL and IQL types reuse this data plumbing: Cal-QL adds each frame's Monte-Carlo return to the batch,
+IQL swaps the learner (`_make_agent`).
 """
 
 # No `from __future__ import annotations`: LeRobot reads the class in `__init__`'s `config` annotation.
@@ -38,8 +40,7 @@ class CQLPolicy(HistcqlPolicy):
         if config.flush_denormal and on_cpu:
             torch.set_flush_denormal(True)
         self.obs_keys = config.observation_keys
-        actor_encoder, critic_encoder = self._make_encoders()
-        self.agent = CQLAgent(config, actor_encoder, critic_encoder, config.action_dim)
+        self.agent = self._make_agent(*self._make_encoders())
         self.reset()
 
     # ---- what differs between cql, cql_ext and cql_rnn -------------------------------------------------
@@ -47,6 +48,10 @@ class CQLPolicy(HistcqlPolicy):
     def _make_encoders(self) -> tuple[nn.Module, nn.Module]:
         d = self.config.observation_dim
         return IdentityEncoder(d), IdentityEncoder(d)
+
+    def _make_agent(self, actor_encoder: nn.Module, critic_encoder: nn.Module) -> nn.Module:
+        """The learner on top of the encoders: CQL here, IQL for the iql types (same interface)."""
+        return CQLAgent(self.config, actor_encoder, critic_encoder, self.config.action_dim)
 
     def _transitions(self, batch: dict[str, Tensor]) -> CQLBatch:
         obs = concat_observations(batch, self.obs_keys)  # [B, 2, D]: s, s'

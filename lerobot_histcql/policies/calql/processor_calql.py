@@ -1,0 +1,9 @@
+"""Pre/post-processors of the `calql` policy type (the package's shared normalisation pipelines)."""
+
+from lerobot_histcql.policies.calql.configuration_calql import CalQLConfig
+from lerobot_histcql.policies.processors import make_histcql_pre_post_processors
+
+
+def make_calql_pre_post_processors(config: CalQLConfig, dataset_stats=None):
+    """Observations by mean/std, actions to [-1, 1] (MIN_MAX) for the tanh actor and back."""
+    return make_histcql_pre_post_processors(config, dataset_stats)

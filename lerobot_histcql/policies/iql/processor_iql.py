@@ -1,0 +1,9 @@
+"""Pre/post-processors of the `iql` policy type (the package's shared normalisation pipelines)."""
+
+from lerobot_histcql.policies.iql.configuration_iql import IQLConfig
+from lerobot_histcql.policies.processors import make_histcql_pre_post_processors
+
+
+def make_iql_pre_post_processors(config: IQLConfig, dataset_stats=None):
+    """Observations by mean/std, actions to [-1, 1] (MIN_MAX) for the tanh actor and back."""
+    return make_histcql_pre_post_processors(config, dataset_stats)
