@@ -39,6 +39,5 @@ CALQL_DOC = """
 @dataclass
 class CalQLConfig(CQLConfig):
     __doc__ = (
-        "Cal-QL on the current observation: `CQLConfig`'s data window, networks and arguments.\n"
-        + CALQL_DOC
+        "Cal-QL on the current observation: `CQLConfig`'s data window, networks and arguments.\n" + CALQL_DOC
     )

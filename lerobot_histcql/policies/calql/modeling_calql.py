@@ -25,9 +25,7 @@ class CalQLPolicy(CQLPolicy):
     name = "calql"
 
     # `config: CQLConfig`: the calql_ext / calql_rnn configs are CQL configs, not `CalQLConfig`s.
-    def __init__(
-        self, config: CQLConfig, dataset_stats: Any = None, dataset_meta: Any = None, **kwargs: Any
-    ):
+    def __init__(self, config: CQLConfig, dataset_stats: Any = None, dataset_meta: Any = None, **kwargs: Any):
         super().__init__(config, dataset_stats, dataset_meta, **kwargs)
         # Not saved with the weights (persistent=False): only training reads it, and it is the dataset's.
         returns = None

@@ -38,7 +38,9 @@ class IQLRNNConfig(IQLExtConfig):
     def __post_init__(self) -> None:
         super().__post_init__()
         if not self.shared_critic_rnn:
-            raise ValueError("iql_rnn needs shared_critic_rnn=true: the value function copies the one critic RNN")
+            raise ValueError(
+                "iql_rnn needs shared_critic_rnn=true: the value function copies the one critic RNN"
+            )
 
     action_delta_indices = CQLRNNConfig.action_delta_indices
     reward_delta_indices = CQLRNNConfig.reward_delta_indices
