@@ -20,8 +20,9 @@ from pathlib import Path
 import pytest
 from helpers import console_script
 
+from lerobot_histcql.policies import POLICY_TYPES  # every registered type, the IQL and Cal-QL ones too
+
 REPO = Path(__file__).resolve().parents[1]
-POLICY_TYPES = ("bc", "bc_rnn", "cql", "cql_ext", "cql_rnn")
 NOT_SHIPPED = ("tests", "benchmarks", "examples")  # repository folders that hold no installed package
 
 # Runs in the interpreter under test, from a folder outside the repository.
