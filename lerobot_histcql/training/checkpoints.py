@@ -5,14 +5,21 @@ place; a complete folder is then renamed into place, and the `last` and `best` s
 with one `os.replace`. Killing the trainer at any moment therefore leaves `last` pointing at a complete
 checkpoint that `lerobot-eval` loads and `--resume=true` continues; the next start removes the stale
 staging folders.
+
+Each checkpoint ends with `manifest.json`, written last: every file's size and SHA-256. A checkpoint
+whose files do not match it (a disk that filled up, a file cut short or deleted by hand) is not
+complete; `--resume=true` then names the file and what is wrong, and continues from the newest
+complete checkpoint of the run or refuses (`resume_checkpoint`).
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import logging
 import math
 import os
+import re
 import shutil
 from collections.abc import Callable
 from pathlib import Path
@@ -23,6 +30,115 @@ from lerobot.utils.constants import CHECKPOINTS_DIR, LAST_CHECKPOINT_LINK
 STAGING_PREFIX = ".staging-"
 BEST_LINK = "best"
 BEST_INFO_FILE = "best.json"
+MANIFEST_FILE = "manifest.json"
+# What `--resume=true` and `lerobot-eval` read; checked by parsing them where there is no manifest
+# (a checkpoint written before manifests were).
+REQUIRED_FILES = (
+    "pretrained_model/config.json",
+    "pretrained_model/train_config.json",
+    "pretrained_model/model.safetensors",
+    "training_state/training_step.json",
+    "training_state/optimizer_param_groups.json",
+    "training_state/optimizer_state.safetensors",
+    "training_state/rng_state.safetensors",
+)
+
+
+class BrokenCheckpointError(ValueError):
+    """`--resume=true` found no complete checkpoint to continue from."""
+
+
+def _sha256(path: Path) -> str:
+    with path.open("rb") as f:
+        return hashlib.file_digest(f, "sha256").hexdigest()
+
+
+def write_manifest(checkpoint: Path, step: int) -> None:
+    """`manifest.json`: the size and SHA-256 of every file of `checkpoint`, written after all of them."""
+    files = sorted(p for p in checkpoint.rglob("*") if p.is_file() and p.name != MANIFEST_FILE)
+    manifest = {
+        "step": step,
+        "files": {
+            str(p.relative_to(checkpoint)): {"bytes": p.stat().st_size, "sha256": _sha256(p)} for p in files
+        },
+    }
+    (checkpoint / MANIFEST_FILE).write_text(json.dumps(manifest, indent=1))
+
+
+def _parse_problem(path: Path) -> str | None:
+    """What is wrong with a JSON or safetensors file, by reading it; None when it reads."""
+    try:
+        if path.suffix == ".json":
+            json.loads(path.read_text())
+        else:
+            from safetensors import safe_open
+
+            with safe_open(str(path), "pt"):
+                pass
+    except Exception as e:  # noqa: BLE001  (any reader error means the same: the file is broken)
+        return f"cannot be read ({str(e).splitlines()[0] if str(e) else type(e).__name__})"
+    return None
+
+
+def checkpoint_problem(checkpoint: Path) -> str | None:
+    """The first thing that makes `checkpoint` incomplete, naming the file; None when it is complete."""
+    if not checkpoint.is_dir():
+        return f"{checkpoint} does not exist"
+    manifest_file = checkpoint / MANIFEST_FILE
+    if manifest_file.is_file():
+        try:
+            files = json.loads(manifest_file.read_text())["files"]
+        except (ValueError, KeyError):
+            return f"{manifest_file} cannot be read"
+        for name, want in files.items():
+            path = checkpoint / name
+            if not path.is_file():
+                return f"{path} is missing"
+            if path.stat().st_size != want["bytes"]:
+                return f"{path} has {path.stat().st_size} bytes, the manifest says {want['bytes']}"
+            if _sha256(path) != want["sha256"]:
+                return f"{path} does not match its SHA-256 in the manifest"
+        return None
+    for name in REQUIRED_FILES:
+        path = checkpoint / name
+        if not path.is_file():
+            return f"{path} is missing"
+        problem = _parse_problem(path)
+        if problem:
+            return f"{path} {problem}"
+    return None
+
+
+def checkpoint_step(checkpoint: Path) -> int | None:
+    state = checkpoint / "training_state" / "training_step.json"
+    try:
+        return json.loads(state.read_text())["step"]
+    except (OSError, ValueError, KeyError):
+        return None
+
+
+def resume_checkpoint(checkpoint: Path) -> Path:
+    """`checkpoint` when it is complete; otherwise the newest complete step checkpoint beside it (with a
+    warning naming what is wrong, and `last` pointed at it); `BrokenCheckpointError` when there is none."""
+    broken = checkpoint.resolve()  # `last` is a link: name the files where they are
+    problem = checkpoint_problem(broken)
+    if problem is None:
+        return checkpoint
+    root = checkpoint.parent
+    numbered = [p for p in root.iterdir() if re.fullmatch(r"\d+", p.name)] if root.is_dir() else []
+    steps = sorted((p for p in numbered if p.resolve() != broken), key=lambda p: int(p.name), reverse=True)
+    for candidate in steps:
+        if checkpoint_problem(candidate) is None:
+            logging.warning(
+                f"cannot resume from {checkpoint}: {problem}; resuming from the newest complete checkpoint, "
+                f"{candidate} (step {checkpoint_step(candidate)})"
+            )
+            point_link(root / LAST_CHECKPOINT_LINK, candidate.name)
+            return candidate
+    raise BrokenCheckpointError(
+        f"cannot resume from {checkpoint}: {problem}; no other checkpoint of the run in {root} is complete "
+        "(start a new run without --resume=true)"
+    )
 
 
 def remove_unpublished_checkpoints(checkpoints_dir: Path) -> list[Path]:
@@ -105,6 +221,7 @@ class CheckpointWriter:
         )
         for name, content in (extra or {}).items():
             (staging / name).write_text(json.dumps(content))
+        write_manifest(staging, step)
         self._before_publish(staging, step)
         publish_folder(staging, final)
 

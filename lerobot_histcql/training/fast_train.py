@@ -48,12 +48,16 @@ from lerobot_histcql.policies.base import HistcqlPolicy
 from lerobot_histcql.policies.config import DatasetFeatureError, HistcqlConfig
 from lerobot_histcql.training.checkpoints import (
     BestTracker,
+    BrokenCheckpointError,
     CheckpointWriter,
+    checkpoint_step,
     remove_unpublished_checkpoints,
+    resume_checkpoint,
 )
 from lerobot_histcql.training.config import FastTrainConfig
 from lerobot_histcql.training.curves import MetricsLog, plot_learning_curve
 from lerobot_histcql.training.evaluation import EnvEvaluator, validation_loss
+from lerobot_histcql.training.interrupts import StopOnSignal, TrainingInterrupted
 from lerobot_histcql.training.metrics import (
     NonFiniteTrainingError,
     WindowMetrics,
@@ -98,6 +102,8 @@ class FastTrainer:
         self.device = torch.device(cfg.policy.device)
         self.output_dir = Path(cfg.output_dir)
         remove_unpublished_checkpoints(self.output_dir / CHECKPOINTS_DIR)
+        if cfg.resume:
+            self._use_complete_checkpoint()
         self._load_data()
         self._build_policy()
         self._start_or_resume()
@@ -107,6 +113,13 @@ class FastTrainer:
             f"{f', {self.val_data.num_frames} held-out' if self.val_data else ''}, batch {cfg.batch_size}, "
             f"steps {self.step}->{cfg.steps}, device {self.device}"
         )
+
+    def _use_complete_checkpoint(self) -> None:
+        """Resume from `cfg.checkpoint_path` if it is complete, else from the newest complete one."""
+        checkpoint = resume_checkpoint(Path(self.cfg.checkpoint_path))
+        if checkpoint != Path(self.cfg.checkpoint_path):
+            self.cfg.checkpoint_path = checkpoint
+            self.cfg.policy.pretrained_path = checkpoint / "pretrained_model"
 
     def _load_data(self) -> None:
         """LeRobot's own train / held-out split, moved onto the device as tensors."""
@@ -180,9 +193,15 @@ class FastTrainer:
 
     # ---- the loop ------------------------------------------------------------------------------------
 
-    def run(self) -> dict:
-        """Train to `cfg.steps`; returns the summary also written to `summary.json`."""
+    def run(self, stop: StopOnSignal | None = None) -> dict:
+        """Train to `cfg.steps`; returns the summary also written to `summary.json`.
+
+        With `stop` (installed signal handlers), SIGINT/SIGTERM end the loop between two steps with a
+        checkpoint of the current step, or during an env evaluation without one (that evaluation is
+        then done again on resume), raising `TrainingInterrupted` with the message to show.
+        """
         cfg = self.cfg
+        stop = stop or StopOnSignal()  # not entered: no handlers, never interrupts
         progress = tqdm(
             total=cfg.steps,
             initial=self.step,
@@ -190,9 +209,25 @@ class FastTrainer:
             unit="step",
             dynamic_ncols=True,
         )
-        window_start, other_s = time.perf_counter(), 0.0
         self.policy.train()
+        self.saved_step = self.step if cfg.resume else None
+        try:
+            with stop.deferred():
+                self._loop(stop, progress)
+        except TrainingInterrupted as e:
+            progress.close()
+            raise self._stop_on(e) from None
+        progress.close()
+        with stop.deferred():  # a signal now changes nothing: the training is complete
+            return self._finish()
+
+    def _loop(self, stop: StopOnSignal, progress: tqdm) -> None:
+        cfg = self.cfg
+        window_start, other_s = time.perf_counter(), 0.0
+        self.step_complete = True
         while self.step < cfg.steps:
+            stop.raise_if_requested()  # the safe point: everything belongs to `self.step`
+            self.step_complete = False
             self.update_policy()
             progress.update(1)
             record: dict = {}
@@ -214,14 +249,34 @@ class FastTrainer:
                 and cfg.env_eval_freq > 0
                 and is_due(self.step, cfg.env_eval_freq, cfg.steps)
             ):
-                record |= self._evaluate_in_env()
+                with stop.immediate():  # rollouts change no training state: stop within seconds
+                    record |= self._evaluate_in_env()
             if cfg.save_checkpoint and is_due(self.step, cfg.save_freq, cfg.steps):
                 self.writer.save_step(self.step)
+                self.saved_step = self.step
             if record:
                 self._write_record(record)
+            self.step_complete = True
             other_s += time.perf_counter() - other_start
-        progress.close()
-        return self._finish()
+        stop.raise_if_requested()
+
+    def _stop_on(self, interrupted: TrainingInterrupted) -> TrainingInterrupted:
+        """Save the current step if it is complete and not saved yet; the one line to show."""
+        where = f"{interrupted.signal_name} at step {self.step}"
+        last = self.output_dir / CHECKPOINTS_DIR / LAST_CHECKPOINT_LINK
+        if not self.step_complete:
+            where = f"{interrupted.signal_name} in the env evaluation of step {self.step}"
+        elif self.cfg.save_checkpoint and self.saved_step != self.step and self.step > 0:
+            self.writer.save_step(self.step)
+            self.saved_step = self.step
+        if last.is_dir():
+            saved = f"checkpoint {last.resolve()} (step {checkpoint_step(last)})"
+            how = (
+                f"continue with --config_path={last / 'pretrained_model' / 'train_config.json'} --resume=true"
+            )
+        else:
+            saved, how = "no checkpoint was written", "start it again"
+        return TrainingInterrupted(interrupted.signum, f"interrupted by {where}: {saved}; {how}")
 
     def update_policy(self) -> None:
         """One gradient step on a batch sampled from the in-memory windows (as `lerobot-train`'s)."""
@@ -241,7 +296,7 @@ class FastTrainer:
     def _raise_if_diverged(self, step: int) -> None:
         last = self.output_dir / CHECKPOINTS_DIR / LAST_CHECKPOINT_LINK
         hint = (
-            f"the last good checkpoint is {last} (step {_checkpoint_step(last)})"
+            f"the last good checkpoint is {last} (step {checkpoint_step(last)})"
             if last.exists()
             else "no checkpoint was written"
         )
@@ -345,15 +400,14 @@ class FastTrainer:
         self.postprocessor.push_to_hub(self.cfg.policy.repo_id)
 
 
-def _checkpoint_step(checkpoint: Path) -> int | None:
-    state = checkpoint / "training_state" / "training_step.json"
-    return json.loads(state.read_text())["step"] if state.is_file() else None
-
-
 def train(cfg: FastTrainConfig) -> dict:
-    """Run a training job; returns a summary (final metrics, evaluations, best checkpoint, max success)."""
+    """Run a training job; returns a summary (final metrics, evaluations, best checkpoint, max success).
+
+    SIGINT / SIGTERM stop it cleanly (`lerobot_histcql.training.interrupts`): `TrainingInterrupted`.
+    """
     init_logging()
-    return FastTrainer(cfg).run()
+    with StopOnSignal() as stop:
+        return FastTrainer(cfg).run(stop)
 
 
 @parser.wrap()
@@ -361,11 +415,31 @@ def _cli(cfg: FastTrainConfig) -> dict:
     return train(cfg)
 
 
+def _resume_from_a_complete_checkpoint(argv: list[str]) -> list[str]:
+    """`argv` with `--config_path` moved to the newest complete checkpoint when `--resume=true` names an
+    incomplete one: the config parser reads its `train_config.json` before the trainer could check it."""
+    config_path = parser.parse_arg("config_path", argv)
+    if str(parser.parse_arg("resume", argv)).lower() not in ("true", "1", "yes") or not config_path:
+        return argv
+    path = Path(config_path)
+    checkpoint = path.parent.parent if path.name == "train_config.json" else path.parent
+    chosen = resume_checkpoint(checkpoint)
+    if chosen == checkpoint:
+        return argv
+    new_path = f"--config_path={chosen / 'pretrained_model' / 'train_config.json'}"
+    return [new_path if a.startswith("--config_path") else a for a in argv if a != config_path]
+
+
 def main() -> None:
+    init_logging()
     register_third_party_plugins()
     try:
+        sys.argv[1:] = _resume_from_a_complete_checkpoint(sys.argv[1:])
         _cli()
-    except (NonFiniteTrainingError, DatasetFeatureError, UnsupportedPolicyError) as e:
+    except TrainingInterrupted as e:
+        print(f"lerobot-histcql-train: {e}", file=sys.stderr)
+        sys.exit(e.exit_code)
+    except (NonFiniteTrainingError, DatasetFeatureError, UnsupportedPolicyError, BrokenCheckpointError) as e:
         sys.exit(f"lerobot-histcql-train: error: {e}")
 
 

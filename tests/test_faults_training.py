@@ -1,0 +1,209 @@
+"""The fast trainer under faults, each with a real process, real files and the real fault: SIGTERM and
+SIGINT (a clean stop with a checkpoint of the current step, exit 143 / 130, resumable), and a broken
+`checkpoints/last` (resumed from the newest complete checkpoint, or refused in one line)."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from helpers import cli_env, run_cli
+
+BIN = Path(sys.executable).parent
+REPO = "test/synthetic"
+TINY_BC = ["--policy.type=bc", "--policy.actor_layer_dims=[16]", "--batch_size=8", "--policy.device=cpu"]
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory) -> Path:
+    from histcql_helpers import make_synthetic_dataset
+
+    root = tmp_path_factory.mktemp("faults") / "dataset"
+    make_synthetic_dataset(root, repo_id=REPO)
+    return root
+
+
+def _train_args(dataset: Path, out: Path, *extra: str) -> list[str]:
+    return [
+        str(BIN / "lerobot-histcql-train"),
+        f"--dataset.repo_id={REPO}",
+        f"--dataset.root={dataset}",
+        f"--output_dir={out}",
+        *TINY_BC,
+        *extra,
+    ]
+
+
+def _resume_args(out: Path, *extra: str) -> list[str]:
+    config = out / "checkpoints" / "last" / "pretrained_model" / "train_config.json"
+    return [str(BIN / "lerobot-histcql-train"), f"--config_path={config}", "--resume=true",
+            f"--output_dir={out}", *extra]  # fmt: skip
+
+
+def _step(checkpoint: Path) -> int:
+    return json.loads((checkpoint / "training_state" / "training_step.json").read_text())["step"]
+
+
+def _stop_while_training(args: list[str], cwd: Path, metrics: Path, signum: int, after_step: int):
+    """Start the trainer, wait until it has logged a step past `after_step`, send `signum`."""
+    proc = subprocess.Popen(args, cwd=cwd, env=cli_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            text=True)  # fmt: skip
+    deadline = time.monotonic() + 120
+    while True:
+        assert proc.poll() is None, f"the trainer ended before the signal: {proc.stderr.read()[-3000:]}"
+        assert time.monotonic() < deadline, "the trainer never logged a step"
+        steps = (
+            [json.loads(line)["step"] for line in metrics.read_text().splitlines()]
+            if metrics.is_file()
+            else []
+        )
+        if steps and steps[-1] > after_step:
+            break
+        time.sleep(0.1)
+    sent = time.monotonic()
+    proc.send_signal(signum)
+    _, stderr = proc.communicate(timeout=30)
+    return proc.returncode, time.monotonic() - sent, stderr
+
+
+def test_sigterm_then_sigint_stop_with_a_checkpoint_and_resume_continues(dataset, tmp_path):
+    """SIGTERM mid-training: exit 143 within seconds, one line, a complete checkpoint of the step it
+    stopped at (between two saves); the resumed run starts there, and SIGINT stops it the same way."""
+    from lerobot_histcql.training.checkpoints import checkpoint_problem
+
+    out = tmp_path / "run"
+    metrics = out / "metrics.jsonl"
+    args = _train_args(dataset, out, "--steps=1000000", "--save_freq=1000000", "--log_freq=10")
+    code, took, stderr = _stop_while_training(args, tmp_path, metrics, signal.SIGTERM, 0)
+    assert code == 143, stderr[-3000:]
+    assert took < 10
+    assert "Traceback" not in stderr
+    [line] = [x for x in stderr.splitlines() if "interrupted" in x]
+    assert line.startswith("lerobot-histcql-train: interrupted by SIGTERM at step ")
+    assert "--resume=true" in line
+    last = out / "checkpoints" / "last"
+    stopped_at = _step(last)
+    assert f"step {stopped_at}:" in line
+    assert stopped_at > 0 and int(os.readlink(last)) == stopped_at  # saved on the signal, not by save_freq
+    assert checkpoint_problem(last) is None
+
+    code, took, stderr = _stop_while_training(_resume_args(out), tmp_path, metrics, signal.SIGINT, stopped_at)
+    assert code == 130, stderr[-3000:]
+    assert took < 10
+    assert "Traceback" not in stderr
+    assert "interrupted by SIGINT at step" in stderr
+    resumed_to = _step(last)
+    assert resumed_to > stopped_at
+    assert checkpoint_problem(last) is None
+    steps = [json.loads(line)["step"] for line in metrics.read_text().splitlines()]
+    # The resumed run continued from the checkpoint: its first record follows the stopped step.
+    first_resumed = next(i for i, s in enumerate(steps) if s > stopped_at)
+    assert steps[first_resumed - 1] <= stopped_at and steps[first_resumed] == (stopped_at // 10 + 1) * 10
+
+
+@pytest.fixture(scope="module")
+def two_checkpoints(dataset, tmp_path_factory) -> Path:
+    """A finished run with checkpoints at steps 5 and 10 (`last` -> 000010)."""
+    out = tmp_path_factory.mktemp("two") / "run"
+    run_cli(_train_args(dataset, out, "--steps=10", "--save_freq=5", "--log_freq=5"), out.parent)
+    return out
+
+
+def _copy(run: Path, tmp_path: Path) -> Path:
+    out = tmp_path / "run"
+    shutil.copytree(run, out, symlinks=True)
+    return out
+
+
+def _truncate(path: Path, keep: int = 10) -> None:
+    path.write_bytes(path.read_bytes()[:keep])
+
+
+BROKEN_FILES = [
+    "pretrained_model/model.safetensors",
+    "pretrained_model/config.json",
+    "pretrained_model/train_config.json",
+    "training_state/optimizer_state.safetensors",
+    "training_state/optimizer_param_groups.json",
+    "training_state/training_step.json",
+    "training_state/rng_state.safetensors",
+]
+
+
+@pytest.mark.parametrize("with_manifest", [True, False], ids=["manifest", "no-manifest"])
+@pytest.mark.parametrize("how", ["truncated", "missing"])
+def test_every_file_of_a_checkpoint_is_checked(two_checkpoints, tmp_path, how, with_manifest):
+    """Each file `--resume=true` reads, cut short or deleted, makes the checkpoint incomplete, named; a
+    checkpoint written before manifests existed is checked by reading its files."""
+    from lerobot_histcql.training.checkpoints import MANIFEST_FILE, checkpoint_problem
+
+    for name in BROKEN_FILES:
+        checkpoint = tmp_path / name.replace("/", "_")
+        shutil.copytree(two_checkpoints / "checkpoints" / "000010", checkpoint)
+        if not with_manifest:
+            (checkpoint / MANIFEST_FILE).unlink()
+        assert checkpoint_problem(checkpoint) is None
+        path = checkpoint / name
+        _truncate(path) if how == "truncated" else path.unlink()
+        problem = checkpoint_problem(checkpoint)
+        assert problem is not None and str(path) in problem, (name, problem)
+
+
+def _main(argv: list[str], monkeypatch) -> int:
+    """`lerobot-histcql-train`'s `main` in this process (the same code as the console script, without
+    its ~10 s of imports); its exit status."""
+    from lerobot_histcql.training.fast_train import main
+
+    monkeypatch.setattr(sys, "argv", argv)
+    monkeypatch.setenv("HF_HUB_OFFLINE", "1")
+    monkeypatch.setenv("WANDB_MODE", "disabled")
+    try:
+        main()
+    except SystemExit as e:
+        return e.code if isinstance(e.code, int) else 1
+    return 0
+
+
+def test_resume_of_a_truncated_last_continues_from_the_newest_complete_checkpoint(
+    two_checkpoints, tmp_path, monkeypatch, capfd
+):
+    out = _copy(two_checkpoints, tmp_path)
+    model = out / "checkpoints" / "000010" / "pretrained_model" / "model.safetensors"
+    _truncate(model, 100)
+    assert _main(_resume_args(out, "--steps=15"), monkeypatch) == 0
+    stderr = capfd.readouterr().err
+    assert "Traceback" not in stderr
+    [warning] = [line for line in stderr.splitlines() if "cannot resume from" in line]
+    assert str(model) in warning and "100 bytes" in warning
+    assert f"{out / 'checkpoints' / '000005'} (step 5)" in warning
+    last = out / "checkpoints" / "last"
+    assert os.readlink(last) == "000015" and _step(last) == 15
+    assert "steps 5->15" in stderr  # from step 5, not from 0 and not from the broken 10
+
+
+def test_resume_without_a_complete_checkpoint_is_refused_in_one_line(
+    two_checkpoints, tmp_path, monkeypatch, capfd
+):
+    out = _copy(two_checkpoints, tmp_path)
+    (out / "checkpoints" / "000010" / "training_state" / "optimizer_state.safetensors").unlink()
+    _truncate(out / "checkpoints" / "000005" / "pretrained_model" / "train_config.json")
+    with pytest.raises(SystemExit) as exit_:
+        from lerobot_histcql.training.fast_train import main
+
+        monkeypatch.setattr(sys, "argv", _resume_args(out, "--steps=15"))
+        main()
+    message = str(exit_.value.code)
+    assert "Traceback" not in capfd.readouterr().err
+    assert "\n" not in message
+    assert message.startswith("lerobot-histcql-train: error: cannot resume from ")
+    assert "optimizer_state.safetensors is missing" in message
+    assert "no other checkpoint of the run" in message
+    assert _step(out / "checkpoints" / "000010") == 10  # nothing was overwritten
+    assert not (out / "checkpoints" / "000015").exists()
