@@ -23,7 +23,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from lerobot_histcql.study.processes import StageFailed
+from lerobot_histcql.study.processes import RUNNING, StageFailed, StudyInterrupted, stop_on_signals
 from lerobot_histcql.study.records import RecordError, study_record
 from lerobot_histcql.study.spec import SpecError, load_study
 
@@ -86,6 +86,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     print(f"{study.name}: {counts}")
     for r in by_status.get("failed", []):
         print(f"FAILED {r['id']}: {r['error']}", file=sys.stderr)
+    RUNNING.raise_if_stopped()
     return 1 if by_status.get("failed") or by_status.get("busy") else 0
 
 
@@ -139,7 +140,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "run":
             if args.jobs < 1:
                 p.error("--jobs must be >= 1")
-            return cmd_run(args)
+            with stop_on_signals():
+                return cmd_run(args)
         if args.command == "report":
             return cmd_report(args)
         if args.command == "export":
@@ -150,6 +152,13 @@ def main(argv: list[str] | None = None) -> int:
     except (SpecError, RecordError, ValueError) as e:
         print(f"lerobot-histcql-study: {e}", file=sys.stderr)
         return 2
+    except StudyInterrupted as e:
+        print(
+            f"lerobot-histcql-study: {e}: the runs in progress kept their last checkpoint; "
+            "run the same command again to continue them",
+            file=sys.stderr,
+        )
+        return e.exit_code
     except StageFailed as e:  # a dataset could not be made: no run can start
         print(f"lerobot-histcql-study: {e}", file=sys.stderr)
         return 1

@@ -17,7 +17,7 @@ from tqdm import tqdm
 
 from lerobot_histcql.study.datasets import prepare_dataset
 from lerobot_histcql.study.model import RunSpec
-from lerobot_histcql.study.processes import StageFailed
+from lerobot_histcql.study.processes import StageFailed, StudyInterrupted
 from lerobot_histcql.study.records import DONE
 from lerobot_histcql.study.runner import execute_run
 from lerobot_histcql.study.sources import DataSource
@@ -121,6 +121,8 @@ def _drain(pending: dict, bar: _Progress, get: Callable, wait_some: Callable) ->
                     results.append(get(handle))
                 except StageFailed as e:
                     results.append({"id": run.id, "status": "failed", "error": str(e)})
+                except StudyInterrupted:
+                    results.append({"id": run.id, "status": "interrupted"})
             bar.update(list(pending.values()), len(done))
     finally:
         bar.close()
