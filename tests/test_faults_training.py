@@ -167,6 +167,8 @@ def _main(argv: list[str], monkeypatch) -> int:
     try:
         main()
     except SystemExit as e:
+        if isinstance(e.code, str):  # what the interpreter prints when `sys.exit(message)` ends it
+            print(e.code, file=sys.stderr)
         return e.code if isinstance(e.code, int) else 1
     return 0
 
@@ -207,3 +209,55 @@ def test_resume_without_a_complete_checkpoint_is_refused_in_one_line(
     assert "no other checkpoint of the run" in message
     assert _step(out / "checkpoints" / "000010") == 10  # nothing was overwritten
     assert not (out / "checkpoints" / "000015").exists()
+
+
+@pytest.mark.parametrize(
+    ("flags", "message"),
+    [
+        (
+            ["--policy.type=cql_ext", "--policy.sequence_length=0"],
+            "--policy.sequence_length must be >= 1, got 0",
+        ),
+        (
+            ["--policy.type=bc_rnn", "--policy.sequence_length=0"],
+            "--policy.sequence_length must be >= 1, got 0",
+        ),
+        (
+            ["--policy.type=bc_rnn", "--policy.sequence_length=10"],
+            "windows of 10 frames, longer than every episode",
+        ),
+        (
+            ["--policy.type=cql_rnn", "--policy.sequence_length=9"],
+            "windows of 10 frames, longer than every episode",
+        ),
+        (["--policy.type=cql", "--policy.actor_lr=-0.001"], "--policy.actor_lr must be a learning rate >= 0"),
+        (["--policy.type=cql", "--policy.critic_lr=-1"], "--policy.critic_lr must be a learning rate >= 0"),
+        (["--policy.type=bc", "--policy.lr=-1e-4"], "--policy.lr must be a learning rate >= 0"),
+        (
+            ["--policy.type=cql", "--policy.target_tau=0"],
+            "--policy.target_tau must be a rate in (0, 1], got 0",
+        ),
+        (["--policy.type=cql", "--policy.target_tau=1.5"], "--policy.target_tau must be a rate in (0, 1]"),
+        (["--policy.type=bc", "--dataset.episodes=[]"], "--dataset.episodes is an empty list"),
+    ],
+)
+def test_config_values_out_of_range_are_refused_in_one_line_before_any_work(
+    dataset, tmp_path, monkeypatch, capfd, flags, message
+):
+    out = tmp_path / "run"
+    args = [str(BIN / "lerobot-histcql-train"), f"--dataset.repo_id={REPO}", f"--dataset.root={dataset}",
+            f"--output_dir={out}", "--policy.device=cpu", "--steps=5", *flags]  # fmt: skip
+    assert _main(args, monkeypatch) != 0
+    err = capfd.readouterr().err
+    assert "Traceback" not in err
+    assert len([line for line in err.splitlines() if message in line]) >= 1, err[-2000:]
+    assert not (out / "checkpoints").exists() and not (out / "metrics.jsonl").exists()
+
+
+def test_a_batch_larger_than_the_dataset_is_named_in_one_line(dataset, tmp_path, monkeypatch, capfd):
+    """Batches are sampled with replacement, so it trains; the line says what it means."""
+    out = tmp_path / "run"
+    args = _train_args(dataset, out, "--steps=1", "--batch_size=100")
+    args.remove("--batch_size=8")
+    assert _main(args, monkeypatch) == 0
+    assert "--batch_size=100 is larger than the 22 training frames" in capfd.readouterr().err

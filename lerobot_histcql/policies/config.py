@@ -10,7 +10,8 @@ the env's bounds `action_bounds` to [-1, 1] (the tanh actor's range) and back by
 from __future__ import annotations
 
 import logging
-from dataclasses import asdict, dataclass, field
+import math
+from dataclasses import asdict, dataclass, field, fields
 from typing import Any
 
 import torch
@@ -25,6 +26,23 @@ from lerobot_histcql.feature_names import (
 )
 
 LOW_DIM_TYPES = (FeatureType.STATE, FeatureType.ENV)
+
+
+class ConfigValueError(ValueError):
+    """A config value out of its range; the message names the flag, its range and the value."""
+
+
+def _value_problem(name: str, value: float) -> str | None:
+    """What is wrong with the value of field `name`, by what the name says it is; None when nothing."""
+    if name == "lr" or name.endswith("_lr"):
+        return None if math.isfinite(value) and value >= 0 else "must be a learning rate >= 0"
+    if name == "tau" or name.endswith("_tau"):
+        return None if 0 < value <= 1 else "must be a rate in (0, 1]"
+    if name == "sequence_length":
+        return None if value >= 1 else "must be >= 1"
+    if name == "discount":
+        return None if 0 <= value <= 1 else "must be in [0, 1]"
+    return None
 
 
 class DatasetFeatureError(ValueError):
@@ -80,10 +98,25 @@ class HistcqlConfig(PreTrainedConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        self.check_values()
         if self.action_bounds is not None and not self.action_bounds[0] < self.action_bounds[1]:
             raise ValueError(f"action_bounds must be (low, high) with low < high, got {self.action_bounds}")
         if self.normalization_std_eps < 0:
             raise ValueError(f"normalization_std_eps must be >= 0, got {self.normalization_std_eps}")
+
+    def check_values(self) -> None:
+        """Learning rates >= 0, target rates in (0, 1], sequence lengths >= 1, a discount in [0, 1], by
+        field name for every policy type. The config parser hides the reason of an error raised while it
+        builds the config, so the line is also logged before `ConfigValueError` is raised."""
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                continue
+            problem = _value_problem(f.name, float(value))
+            if problem:
+                message = f"{self.type}: --policy.{f.name} {problem}, got {value}"
+                logging.error(message)
+                raise ConfigValueError(message)
 
     # ---- LeRobot hooks -------------------------------------------------------------------------------
 

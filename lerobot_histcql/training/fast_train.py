@@ -45,7 +45,7 @@ from lerobot_histcql.envs.base import NamedStateEnvConfig
 from lerobot_histcql.model_card import SUMMARY_FILE
 from lerobot_histcql.policies import POLICY_TYPES
 from lerobot_histcql.policies.base import HistcqlPolicy
-from lerobot_histcql.policies.config import DatasetFeatureError, HistcqlConfig
+from lerobot_histcql.policies.config import ConfigValueError, DatasetFeatureError, HistcqlConfig
 from lerobot_histcql.training.checkpoints import (
     BestTracker,
     BrokenCheckpointError,
@@ -96,6 +96,9 @@ class FastTrainer:
                 f"policy type '{cfg.policy.type}' is not one of this package's ({', '.join(POLICY_TYPES)}): "
                 "train it with lerobot-train"
             )
+        lr = getattr(cfg.optimizer, "lr", None)
+        if lr is not None and not lr >= 0:
+            raise ConfigValueError(f"--optimizer.lr must be a learning rate >= 0, got {lr}")
         if cfg.seed is not None:
             set_seed(cfg.seed)
         self.cfg = cfg
@@ -123,10 +126,18 @@ class FastTrainer:
 
     def _load_data(self) -> None:
         """LeRobot's own train / held-out split, moved onto the device as tensors."""
+        if self.cfg.dataset.episodes is not None and len(self.cfg.dataset.episodes) == 0:
+            raise ConfigValueError("--dataset.episodes is an empty list: name at least one episode")
         dataset, eval_dataset = make_train_eval_datasets(self.cfg)
         self.dataset_meta = dataset.meta
+        _check_windows_fit(self.cfg.policy, dataset)
         delta = resolve_delta_timestamps(self.cfg.policy, dataset.meta)
         self.train_data = InMemoryWindowDataset(dataset, delta, device=self.device)
+        if self.cfg.batch_size > self.train_data.num_frames:  # sampling is with replacement: allowed
+            logging.warning(
+                f"--batch_size={self.cfg.batch_size} is larger than the {self.train_data.num_frames} "
+                "training frames: each batch repeats frames"
+            )
         self.val_data = None
         if eval_dataset is not None:
             self.val_data = InMemoryWindowDataset(eval_dataset, delta, device=self.device)
@@ -400,6 +411,29 @@ class FastTrainer:
         self.postprocessor.push_to_hub(self.cfg.policy.repo_id)
 
 
+def _check_windows_fit(policy: HistcqlConfig, dataset) -> None:
+    """A history window longer than every episode would be all padding: refuse it before any update."""
+    offsets = [d for d in (policy.observation_delta_indices or [0]) if d is not None]
+    span = max(offsets) - min(offsets) + 1
+    episodes = dataset.meta.episodes
+    selected = set(dataset.episodes) if dataset.episodes is not None else None
+    lengths = [
+        int(to) - int(start)
+        for e, start, to in zip(
+            episodes["episode_index"],
+            episodes["dataset_from_index"],
+            episodes["dataset_to_index"],
+            strict=True,
+        )
+        if selected is None or int(e) in selected
+    ]
+    if lengths and span > max(lengths):
+        raise ConfigValueError(
+            f"{policy.type}: --policy.sequence_length={getattr(policy, 'sequence_length', '?')} reads windows "
+            f"of {span} frames, longer than every episode of the dataset (the longest has {max(lengths)})"
+        )
+
+
 def train(cfg: FastTrainConfig) -> dict:
     """Run a training job; returns a summary (final metrics, evaluations, best checkpoint, max success).
 
@@ -439,7 +473,13 @@ def main() -> None:
     except TrainingInterrupted as e:
         print(f"lerobot-histcql-train: {e}", file=sys.stderr)
         sys.exit(e.exit_code)
-    except (NonFiniteTrainingError, DatasetFeatureError, UnsupportedPolicyError, BrokenCheckpointError) as e:
+    except (
+        NonFiniteTrainingError,
+        DatasetFeatureError,
+        UnsupportedPolicyError,
+        BrokenCheckpointError,
+        ConfigValueError,
+    ) as e:
         sys.exit(f"lerobot-histcql-train: error: {e}")
 
 
