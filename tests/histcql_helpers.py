@@ -88,6 +88,7 @@ def make_synthetic_dataset(
     repo_id: str = "test/synthetic",
     rewards: bool = True,
     image: bool = False,
+    corrupt: dict[tuple[int, int], dict[str, float]] | None = None,
 ):
     """A tiny LeRobotDataset v3 written by LeRobot's own writer: named state/env/action features, sparse
     rewards, done and truncated.
@@ -133,6 +134,9 @@ def make_synthetic_dataset(
                 "observation.images.cam": rng.integers(0, 255, size=(8, 8, 3), dtype=np.uint8),
                 "task": "synthetic",
             }
+            for key, value in (corrupt or {}).get((e, t), {}).items():
+                frame[key] = frame[key].copy()
+                frame[key][0] = value
             ds.add_frame({k: v for k, v in frame.items() if k in features or k == "task"})
         ds.save_episode()
     ds.finalize()

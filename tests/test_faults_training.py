@@ -21,6 +21,19 @@ REPO = "test/synthetic"
 TINY_BC = ["--policy.type=bc", "--policy.actor_layer_dims=[16]", "--batch_size=8", "--policy.device=cpu"]
 
 
+@pytest.fixture(autouse=True)
+def _restore_logging():
+    """`main` replaces the root logger's handlers (LeRobot's `init_logging`) with ones writing to this
+    test's captured stderr; the next test must not log into that closed stream."""
+    import logging
+
+    root = logging.getLogger()
+    handlers, level = list(root.handlers), root.level
+    yield
+    root.handlers[:] = handlers
+    root.setLevel(level)
+
+
 @pytest.fixture(scope="module")
 def dataset(tmp_path_factory) -> Path:
     from histcql_helpers import make_synthetic_dataset
@@ -261,3 +274,25 @@ def test_a_batch_larger_than_the_dataset_is_named_in_one_line(dataset, tmp_path,
     args.remove("--batch_size=8")
     assert _main(args, monkeypatch) == 0
     assert "--batch_size=100 is larger than the 22 training frames" in capfd.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("key", "value"),
+    [("observation.state", float("nan")), ("action", float("inf")), ("next.reward", float("nan"))],
+)
+def test_non_finite_data_is_refused_before_the_first_update(tmp_path, monkeypatch, capfd, key, value):
+    from histcql_helpers import make_synthetic_dataset
+
+    root = tmp_path / "dataset"
+    make_synthetic_dataset(root, repo_id=REPO, corrupt={(1, 3): {key: value}})
+    out = tmp_path / "run"
+    args = _train_args(root, out, "--steps=5", "--policy.type=cql", "--policy.actor_layer_dims=[16]",
+                       "--policy.critic_layer_dims=[16]")  # fmt: skip
+    args.remove("--policy.type=bc")
+    assert _main(args, monkeypatch) == 1
+    err = capfd.readouterr().err
+    assert "Traceback" not in err
+    [line] = [x for x in err.splitlines() if "not finite" in x]
+    assert line.startswith(f"lerobot-histcql-train: error: the dataset's '{key}' is not finite")
+    assert "in episode 1, frame 3:" in line
+    assert not (out / "metrics.jsonl").exists() and not (out / "checkpoints").exists()

@@ -18,6 +18,30 @@ from lerobot.datasets.feature_utils import check_delta_timestamps, get_delta_ind
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
 _NUMERIC = {"float16", "float32", "float64", "int8", "int16", "int32", "int64", "uint8", "bool"}
+# What a policy learns from: a NaN or an infinity here would turn every update into NaN.
+CHECKED_FINITE = ("observation.", "action", "next.reward")
+
+
+class NonFiniteDataError(ValueError):
+    """A feature a policy learns from holds NaN or an infinity; the message names feature, episode and frame."""
+
+
+def raise_if_non_finite(
+    key: str, values: np.ndarray, episode_of_row: np.ndarray, frame_of_row: np.ndarray
+) -> None:
+    if not np.issubdtype(values.dtype, np.floating):
+        return
+    finite = np.isfinite(values.reshape(len(values), -1)).all(axis=1)
+    if finite.all():
+        return
+    bad = np.flatnonzero(~finite)
+    row = int(bad[0])
+    more = f" (and {len(bad) - 1} more frames)" if len(bad) > 1 else ""
+    raise NonFiniteDataError(
+        f"the dataset's '{key}' is not finite ({values[row].tolist()}) in episode {int(episode_of_row[row])}, "
+        f"frame {int(frame_of_row[row])}{more}: training on it would make every update NaN; fix or drop "
+        "those frames in the dataset"
+    )
 
 
 class InMemoryWindowDataset:
@@ -43,8 +67,12 @@ class InMemoryWindowDataset:
         self.keys = [k for k, ft in features.items() if ft["dtype"] in _NUMERIC and len(ft["shape"]) <= 3]
         table = dataset.hf_dataset.with_format("numpy", columns=self.keys)[:]
         self.columns: dict[str, torch.Tensor] = {}
+        episode_of_frame = np.asarray(table["episode_index"]).reshape(-1)
+        frame_in_episode = np.asarray(table["frame_index"]).reshape(-1)
         for key in self.keys:
             values = np.asarray(table[key])
+            if key.startswith(CHECKED_FINITE):
+                raise_if_non_finite(key, values, episode_of_frame, frame_in_episode)
             if tuple(features[key]["shape"]) == (1,):
                 values = values.reshape(-1)  # LeRobot returns shape-(1,) features as scalars
             self.columns[key] = torch.from_numpy(np.ascontiguousarray(values)).to(self.device)

@@ -39,7 +39,7 @@ from lerobot.utils.utils import init_logging
 from tqdm import tqdm
 
 from lerobot_histcql.atomic import atomic_write_json
-from lerobot_histcql.data.in_memory import InMemoryWindowDataset
+from lerobot_histcql.data.in_memory import InMemoryWindowDataset, NonFiniteDataError
 from lerobot_histcql.diagnostics import CriticDiagnostics
 from lerobot_histcql.envs.base import NamedStateEnvConfig
 from lerobot_histcql.model_card import SUMMARY_FILE
@@ -479,6 +479,7 @@ def main() -> None:
         UnsupportedPolicyError,
         BrokenCheckpointError,
         ConfigValueError,
+        NonFiniteDataError,
     ) as e:
         sys.exit(f"lerobot-histcql-train: error: {e}")
 
