@@ -77,3 +77,46 @@ def test_sigterm_stops_a_study_run_with_the_trainers_checkpoint(tmp_path):
     assert not (run / "done").exists() and not (run / "train" / "summary.json").exists()
     alive = [p for p in psutil.process_iter(["cmdline"]) if str(run) in " ".join(p.info["cmdline"] or [])]
     assert not alive, f"commands left running: {[p.info['cmdline'][:2] for p in alive]}"
+
+
+STORE = Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "study"
+
+
+def _small_store(tmp_path: Path, name: str = "critic_backup_pourcup") -> tuple[Path, list[str]]:
+    """One committed study (six runs) copied with its runs and demos records into a fresh study folder."""
+    import shutil
+
+    out = tmp_path / "store"
+    (out / "studies").mkdir(parents=True)
+    shutil.copy2(STORE / "studies" / f"{name}.json", out / "studies")
+    shutil.copytree(STORE / "datasets", out / "datasets", ignore=shutil.ignore_patterns("*.hdf5", "logs"))
+    ids = [r["id"] for r in json.loads((STORE / "studies" / f"{name}.json").read_text())["runs"]]
+    for run_id in ids:
+        shutil.copytree(STORE / "runs" / run_id, out / "runs" / run_id)
+    return out, ids
+
+
+@pytest.mark.parametrize("broken", ["result.json", "train/metrics.jsonl", "eval_last/eval_info.json"])
+def test_report_counts_a_run_with_a_broken_file_as_missing_and_reuse_does_not_take_it(
+    tmp_path, caplog, broken
+):
+    from lerobot_histcql.study.report import report
+    from lerobot_histcql.study.store import import_runs
+
+    store, ids = _small_store(tmp_path)
+    report(store)
+    before = json.loads((store / "report" / "critic_backup_pourcup.json").read_text())["cells"]
+    path = store / "runs" / ids[0] / broken
+    if not path.is_file():
+        pytest.skip(f"the stored run has no {broken}")
+    path.write_bytes(path.read_bytes()[: len(path.read_bytes()) // 2] + b"\x00garbled")
+    report(store)  # finishes
+    [warning] = [r.getMessage() for r in caplog.records if "cannot be read" in r.getMessage()]
+    assert f"run {ids[0]}: {path}" in warning and "counted as missing" in warning
+    after = json.loads((store / "report" / "critic_backup_pourcup.json").read_text())["cells"]
+    assert [c["expected"] for c in after] == [c["expected"] for c in before]
+    assert sum(c["n"] for c in after) == sum(c["n"] for c in before) - 1  # the run counts as missing
+
+    fresh = tmp_path / "fresh"
+    assert import_runs(store, fresh, ids) == ids[1:]  # the broken run is trained again, not copied
+    assert not (fresh / "runs" / ids[0] / "done").exists()

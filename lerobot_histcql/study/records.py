@@ -13,6 +13,7 @@ with its path rather than misread.
 from __future__ import annotations
 
 import json
+import logging
 import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, NotRequired, TypedDict
@@ -117,9 +118,36 @@ def is_finished(run_dir: Path) -> bool:
     return (run_dir / DONE).is_file()
 
 
+# The files of a finished run that the report and `run --reuse` rely on (JSON, or JSON lines).
+RESULT_FILES = ("result.json", "train/metrics.jsonl", "eval_last/eval_info.json", "eval_best/eval_info.json")
+
+
+def unreadable_file(run_dir: Path) -> tuple[Path, str] | None:
+    """The first of a run's RESULT_FILES that is truncated or garbled, and why; None when all read."""
+    for name in RESULT_FILES:
+        path = run_dir / name
+        if not path.is_file() and name != "result.json":
+            continue
+        try:
+            lines = path.read_text().splitlines() if name.endswith(".jsonl") else [path.read_text()]
+            records = [json.loads(line) for line in lines if line.strip()]
+        except (OSError, ValueError) as e:
+            return path, str(e).splitlines()[0] if str(e) else type(e).__name__
+        if not all(isinstance(r, dict) for r in records):
+            return path, "not a JSON object"
+    return None
+
+
 def read_result(run_dir: Path) -> RunResult | None:
-    """A finished run's result; None for a run not finished."""
-    return read_record(run_dir / "result.json") if is_finished(run_dir) else None
+    """A finished run's result; None for a run not finished, or one whose files are broken (named in a
+    warning: the report counts it as missing, and `run` trains it again)."""
+    if not is_finished(run_dir):
+        return None
+    broken = unreadable_file(run_dir)
+    if broken:
+        logging.warning(f"run {run_dir.name}: {broken[0]} cannot be read ({broken[1]}); counted as missing")
+        return None
+    return read_record(run_dir / "result.json")
 
 
 def write_result(run_dir: Path, result: RunResult) -> None:

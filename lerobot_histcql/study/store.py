@@ -16,7 +16,7 @@ from pathlib import Path
 
 from filelock import FileLock, Timeout
 
-from lerobot_histcql.study.records import DONE
+from lerobot_histcql.study.records import DONE, read_result
 
 # Everything of a run but its checkpoints, videos, plots and logs; `done` last, as the runner writes it.
 RUN_FILES = (
@@ -88,6 +88,8 @@ def import_runs(store: Path, study_dir: Path, run_ids: list[str]) -> list[str]:
     for run_id in run_ids:
         stored, local = store / "runs" / run_id, study_dir / "runs" / run_id
         if not (stored / DONE).is_file() or (local / DONE).is_file():
+            continue
+        if read_result(stored) is None:  # broken in the store (named in a warning): train it here
             continue
         local.mkdir(parents=True, exist_ok=True)
         try:
