@@ -1,0 +1,122 @@
+"""The study harness under faults, each with a real process and real files: SIGTERM to a study run."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import psutil
+import pytest
+import yaml
+from helpers import cli_env, console_script
+
+SPEC = {
+    "name": "faults",
+    "title": "faults study",
+    "thesis": "table_6_7",
+    "seeds": [0],
+    "steps": 1_000_000,
+    "save_every": 1_000_000,
+    "log_every": 20,
+    "datasets": [{"task": "OpenDrawer-v0", "demonstrator": "machine", "num_demos": 2}],
+    "methods": [
+        {
+            "name": "BC",
+            "policy": "bc",
+            "overrides": {"policy.actor_layer_dims": [16], "batch_size": 8},
+        }
+    ],
+    "evaluation": {"every": 1_000_000, "episodes": 1, "final_episodes": 1, "batch_size": 1},
+}
+
+
+def write_spec(path: Path, **changes) -> Path:
+    path.write_text(yaml.safe_dump(SPEC | changes, sort_keys=False))
+    return path
+
+
+def _logged_steps(run: Path) -> list[int]:
+    metrics = run / "train" / "metrics.jsonl"
+    return (
+        [json.loads(line)["step"] for line in metrics.read_text().splitlines()] if metrics.is_file() else []
+    )
+
+
+@pytest.mark.slow
+def test_sigterm_stops_a_study_run_with_the_trainers_checkpoint(tmp_path):
+    """SIGTERM to `lerobot-histcql-study run` mid-training: passed on to the trainer, which saves its
+    current step; the study exits 143 within seconds with one line, leaving no command behind."""
+    spec = write_spec(tmp_path / "faults.yaml")
+    out = tmp_path / "out"
+    args = [console_script("lerobot-histcql-study"), "run", str(spec), "--out", str(out), "--no-progress"]
+    proc = subprocess.Popen(args, cwd=tmp_path, env=cli_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)  # fmt: skip
+    deadline = time.monotonic() + 240
+    runs = out / "runs"
+    while not (runs.is_dir() and any(_logged_steps(r) for r in runs.iterdir())):
+        assert proc.poll() is None, proc.communicate()[1][-3000:]
+        assert time.monotonic() < deadline, "the study never started training"
+        time.sleep(0.2)
+    (run,) = runs.iterdir()
+    sent = time.monotonic()
+    proc.send_signal(signal.SIGTERM)
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 143, stderr[-3000:]
+    assert time.monotonic() - sent < 15
+    assert "Traceback" not in stderr
+    [line] = [x for x in stderr.splitlines() if "interrupted" in x]
+    assert line.startswith("lerobot-histcql-study: interrupted by SIGTERM")
+    train_log = (run / "logs" / "train.log").read_text()
+    assert "lerobot-histcql-train: interrupted by SIGTERM at step" in train_log
+    last = run / "train" / "checkpoints" / "last"
+    step = json.loads((last / "training_state" / "training_step.json").read_text())["step"]
+    assert step >= _logged_steps(run)[-1] > 0  # saved on the signal (save_every is far away)
+    assert not (run / "done").exists() and not (run / "train" / "summary.json").exists()
+    alive = [p for p in psutil.process_iter(["cmdline"]) if str(run) in " ".join(p.info["cmdline"] or [])]
+    assert not alive, f"commands left running: {[p.info['cmdline'][:2] for p in alive]}"
+
+
+STORE = Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "study"
+
+
+def _small_store(tmp_path: Path, name: str = "critic_backup_pourcup") -> tuple[Path, list[str]]:
+    """One committed study (six runs) copied with its runs and demos records into a fresh study folder."""
+    import shutil
+
+    out = tmp_path / "store"
+    (out / "studies").mkdir(parents=True)
+    shutil.copy2(STORE / "studies" / f"{name}.json", out / "studies")
+    shutil.copytree(STORE / "datasets", out / "datasets", ignore=shutil.ignore_patterns("*.hdf5", "logs"))
+    ids = [r["id"] for r in json.loads((STORE / "studies" / f"{name}.json").read_text())["runs"]]
+    for run_id in ids:
+        shutil.copytree(STORE / "runs" / run_id, out / "runs" / run_id)
+    return out, ids
+
+
+@pytest.mark.parametrize("broken", ["result.json", "train/metrics.jsonl", "eval_last/eval_info.json"])
+def test_report_counts_a_run_with_a_broken_file_as_missing_and_reuse_does_not_take_it(
+    tmp_path, caplog, broken
+):
+    from lerobot_histcql.study.report import report
+    from lerobot_histcql.study.store import import_runs
+
+    store, ids = _small_store(tmp_path)
+    report(store)
+    before = json.loads((store / "report" / "critic_backup_pourcup.json").read_text())["cells"]
+    path = store / "runs" / ids[0] / broken
+    if not path.is_file():
+        pytest.skip(f"the stored run has no {broken}")
+    path.write_bytes(path.read_bytes()[: len(path.read_bytes()) // 2] + b"\x00garbled")
+    report(store)  # finishes
+    [warning] = [r.getMessage() for r in caplog.records if "cannot be read" in r.getMessage()]
+    assert f"run {ids[0]}: {path}" in warning and "counted as missing" in warning
+    after = json.loads((store / "report" / "critic_backup_pourcup.json").read_text())["cells"]
+    assert [c["expected"] for c in after] == [c["expected"] for c in before]
+    assert sum(c["n"] for c in after) == sum(c["n"] for c in before) - 1  # the run counts as missing
+
+    fresh = tmp_path / "fresh"
+    assert import_runs(store, fresh, ids) == ids[1:]  # the broken run is trained again, not copied
+    assert not (fresh / "runs" / ids[0] / "done").exists()
