@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 import signal
 import subprocess
 import time
@@ -120,3 +121,40 @@ def test_report_counts_a_run_with_a_broken_file_as_missing_and_reuse_does_not_ta
     fresh = tmp_path / "fresh"
     assert import_runs(store, fresh, ids) == ids[1:]  # the broken run is trained again, not copied
     assert not (fresh / "runs" / ids[0] / "done").exists()
+
+
+def _study_proc(spec: Path, out: Path, cwd: Path) -> subprocess.Popen:
+    args = [console_script("lerobot-histcql-study"), "run", str(spec), "--out", str(out), "--no-progress"]
+    return subprocess.Popen(args, cwd=cwd, env=cli_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)  # fmt: skip
+
+
+@pytest.mark.slow
+def test_two_invocations_on_one_folder_train_each_run_once_and_both_finish(tmp_path):
+    """Two `run`s of one spec into one folder at once: the run's lock makes the second wait, each run
+    is trained once, both exit 0, and the report equals that of a folder made by one invocation."""
+    quick = {"steps": 40, "save_every": 20, "log_every": 20}
+    spec = write_spec(tmp_path / "faults.yaml", **quick, evaluation=SPEC["evaluation"] | {
+        "every": 40, "final_episodes": 0, "checkpoints": ["last"]})  # fmt: skip
+    shared, alone = tmp_path / "shared", tmp_path / "alone"
+    procs = [_study_proc(spec, shared, tmp_path) for _ in range(2)]
+    outputs = [p.communicate(timeout=400) for p in procs]
+    for p, (_, stderr) in zip(procs, outputs, strict=True):
+        assert p.returncode == 0, stderr[-3000:]
+    statuses = " ".join(stdout.splitlines()[-1] for stdout, _ in outputs)
+    assert "1 finished" in statuses and "1 skipped" in statuses  # one trained it, the other waited
+    for run in (shared / "runs").iterdir():
+        log = (run / "logs" / "train.log").read_text()
+        assert log.count("$ ") == 1 and "--resume=true" not in log  # trained once, by one invocation
+        assert _logged_steps(run) == [20, 40]  # one trainer wrote these metrics
+        assert (run / ".lock").exists()
+    shutil.copytree(shared / "datasets", alone / "datasets")  # the same demos; only the training again
+    proc = _study_proc(spec, alone, tmp_path)
+    assert proc.wait(timeout=400) == 0
+    from lerobot_histcql.study.report import report
+
+    cells = []
+    for out in (shared, alone):
+        report(out)
+        cells.append(json.loads((out / "report" / "faults.json").read_text())["cells"])
+    assert cells[0] == cells[1] and cells[0][0]["n"] == 1

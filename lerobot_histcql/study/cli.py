@@ -87,7 +87,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     for r in by_status.get("failed", []):
         print(f"FAILED {r['id']}: {r['error']}", file=sys.stderr)
     RUNNING.raise_if_stopped()
-    return 1 if by_status.get("failed") or by_status.get("busy") else 0
+    return 1 if by_status.get("failed") else 0
 
 
 def cmd_report(args: argparse.Namespace) -> int:

@@ -29,7 +29,7 @@ from lerobot_histcql.study.commands import eval_command, resume_command, train_c
 from lerobot_histcql.study.datasets import prepare_dataset
 from lerobot_histcql.study.model import RunSpec
 from lerobot_histcql.study.outputs import read_reevaluation, read_training
-from lerobot_histcql.study.processes import StageFailed, run_command
+from lerobot_histcql.study.processes import RUNNING, StageFailed, run_command
 from lerobot_histcql.study.records import DONE, ReEvaluation, RunResult, read_json, read_record, write_result
 
 __all__ = ["DONE", "StageFailed", "execute_run", "prepare_dataset"]
@@ -105,18 +105,34 @@ def _run_stages(run: RunSpec, root: Path, run_dir: Path, threads: int | None, pr
     return result
 
 
+LOCK_POLL_S = 1.0
+
+
+def _lock_run(run_dir: Path) -> FileLock:
+    """The run's lock, waited for while another invocation holds it (polling, so a signal to this
+    study still stops it): two invocations on one folder train each run once, and both finish."""
+    lock = FileLock(str(run_dir / ".lock"))
+    while True:
+        RUNNING.raise_if_stopped()
+        try:
+            lock.acquire(timeout=LOCK_POLL_S)
+            return lock
+        except Timeout:
+            continue
+
+
 def execute_run(run: RunSpec, root: Path, threads: int | None, prov: dict) -> dict:
-    """Run `run` to completion (or finish what an earlier invocation started); returns its result."""
+    """Run `run` to completion (or finish what an earlier invocation started); returns its result.
+
+    A run another invocation holds is waited for; finished there, it is `skipped` here."""
     run_dir = root / "runs" / run.id
     if (run_dir / DONE).is_file():
         return read_record(run_dir / "result.json") | {"status": "skipped"}
     run_dir.mkdir(parents=True, exist_ok=True)
+    lock = _lock_run(run_dir)
     try:
-        lock = FileLock(str(run_dir / ".lock"), timeout=0)
-        lock.acquire()
-    except Timeout:
-        return {"id": run.id, "status": "busy"}  # another invocation is running it right now
-    try:
+        if (run_dir / DONE).is_file():  # finished by the invocation that held the lock
+            return read_record(run_dir / "result.json") | {"status": "skipped"}
         return _run_stages(run, root, run_dir, threads, prov) | {"status": "finished"}
     finally:
         lock.release()
