@@ -12,7 +12,7 @@ from pathlib import Path
 import psutil
 import pytest
 import yaml
-from helpers import cli_env, console_script
+from helpers import cli_env, console_script, run_cli
 
 SPEC = {
     "name": "faults",
@@ -158,3 +158,42 @@ def test_two_invocations_on_one_folder_train_each_run_once_and_both_finish(tmp_p
         report(out)
         cells.append(json.loads((out / "report" / "faults.json").read_text())["cells"])
     assert cells[0] == cells[1] and cells[0][0]["n"] == 1
+
+
+_EXPORT_UNDER_LIMIT = """
+import resource, signal, sys
+signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # writes past the limit fail with EFBIG, as on a full disk
+resource.setrlimit(resource.RLIMIT_FSIZE, (int(sys.argv[1]), int(sys.argv[1])))
+from lerobot_histcql.study.cli import main
+sys.exit(main(["export", sys.argv[2], "--to", sys.argv[3]]))
+"""
+
+
+def test_an_export_cut_short_by_a_full_disk_leaves_only_whole_runs(tmp_path):
+    """`export` in a process whose writes fail past a size (EFBIG, a full disk's error) part-way through
+    the runs: one line, exit 2, every run in the store whole (each file equal to its source) or absent,
+    no staging left; the same command again copies the rest."""
+    import sys
+
+    source, ids = _small_store(tmp_path)
+    sizes = sorted(p.stat().st_size for p in (source / "runs").rglob("*") if p.is_file())
+    limit = sizes[len(sizes) * 3 // 4]  # the larger files of some runs do not fit
+    store = tmp_path / "exported"
+    args = [sys.executable, "-c", _EXPORT_UNDER_LIMIT, str(limit), str(source), str(store)]
+    proc = subprocess.run(args, capture_output=True, text=True, env=cli_env(), timeout=120)
+    assert proc.returncode == 2, proc.stderr[-3000:]
+    [line] = proc.stderr.strip().splitlines()
+    assert line.startswith(f"lerobot-histcql-study: export to {store} stopped:") and "File too large" in line
+    held = sorted(p.name for p in (store / "runs").iterdir())
+    assert all(name in ids for name in held), held  # no staging folder, nothing half-named
+    for run_id in held:
+        for f in (source / "runs" / run_id).rglob("*"):
+            if f.is_file() and "logs" not in f.parts:
+                copy = store / "runs" / run_id / f.relative_to(source / "runs" / run_id)
+                assert copy.read_bytes() == f.read_bytes(), copy
+    assert len(held) < len(ids)
+    proc = run_cli(
+        [console_script("lerobot-histcql-study"), "export", str(source), "--to", str(store)], tmp_path
+    )
+    assert f"{len(ids) - len(held)} finished runs copied" in proc.stdout
+    assert sorted(p.name for p in (store / "runs").iterdir()) == sorted(ids)

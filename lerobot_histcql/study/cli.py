@@ -103,7 +103,11 @@ def cmd_export(args: argparse.Namespace) -> int:
 
     if not (args.dir / "runs").is_dir():
         raise SpecError(f"{args.dir}: no runs/ here; not a study folder")
-    copied = export_runs(args.dir.resolve(), args.to.resolve())
+    try:
+        copied = export_runs(args.dir.resolve(), args.to.resolve())
+    except OSError as e:  # a full disk, a file-size limit: the runs copied so far are whole
+        raise RecordError(f"export to {args.to} stopped: {e}; the store holds only whole runs, "
+                          "run the same command again to copy the rest") from e  # fmt: skip
     print(f"{len(copied)} finished runs copied to {args.to}")
     return 0
 

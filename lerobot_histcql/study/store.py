@@ -16,6 +16,7 @@ from pathlib import Path
 
 from filelock import FileLock, Timeout
 
+from lerobot_histcql.atomic import atomic_path
 from lerobot_histcql.study.records import DONE, read_result
 
 # Everything of a run but its checkpoints, videos, plots and logs; `done` last, as the runner writes it.
@@ -39,6 +40,25 @@ def _copy_files(src: Path, dst: Path) -> None:
             shutil.copy2(src / name, dst / name)
 
 
+def _copy_run_whole(src: Path, dst: Path) -> None:
+    """The store holds whole runs only: copied into a hidden sibling, moved over `dst` in one rename.
+    A failed copy (a full disk) removes the sibling; one cut short by SIGKILL leaves a hidden
+    `.tmp-*` folder, which no reader takes for a run."""
+    tmp = dst.with_name(f".tmp-{dst.name}-{os.getpid()}")
+    shutil.rmtree(tmp, ignore_errors=True)
+    try:
+        _copy_files(src, tmp)
+        shutil.rmtree(dst, ignore_errors=True)
+        os.replace(tmp, dst)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _copy_record(src: Path, dst: Path) -> None:
+    with atomic_path(dst) as tmp:
+        shutil.copy2(src, tmp)
+
+
 def export_runs(study_dir: Path, store: Path) -> list[str]:
     """Copy every finished run of `study_dir` that `store` lacks, and the specs' and demos' records.
 
@@ -52,22 +72,17 @@ def export_runs(study_dir: Path, store: Path) -> list[str]:
     (store / "runs").mkdir(parents=True, exist_ok=True)
     for run_dir in sorted((study_dir / "runs").glob("*")):
         if (run_dir / DONE).is_file() and not (store / "runs" / run_dir.name / DONE).is_file():
-            dst = store / "runs" / run_dir.name
-            tmp = dst.with_name(f".tmp-{dst.name}-{os.getpid()}")  # the store holds whole runs only
-            shutil.rmtree(tmp, ignore_errors=True)
-            _copy_files(run_dir, tmp)
-            shutil.rmtree(dst, ignore_errors=True)
-            os.replace(tmp, dst)
+            _copy_run_whole(run_dir, store / "runs" / run_dir.name)
             copied.append(run_dir.name)
     (store / "studies").mkdir(parents=True, exist_ok=True)
     for record in (study_dir / "studies").glob("*.json"):
-        shutil.copy2(record, store / "studies" / record.name)
+        _copy_record(record, store / "studies" / record.name)
     (store / "datasets").mkdir(parents=True, exist_ok=True)
     for record in (study_dir / "datasets").glob("*.json"):
         stored, recording = store / "datasets" / record.name, _recording(record)
         if stored.is_file() and _recording(stored) != recording:
             stored = stored.with_name(f"{record.stem}@{(recording[2] or 'unknown')[:8]}.json")
-        shutil.copy2(record, stored)
+        _copy_record(record, stored)
     return copied
 
 
