@@ -511,3 +511,107 @@ def test_training_presets_by_name(tmp_path):
     assert "--batch_size=1024" in runs["CQL"].train_flags
     assert not any(f.startswith(("--steps", "--env_eval_freq", "--eval.")) for f in runs["CQL"].train_flags)
     assert runs["BC"].train_flags == ()
+
+
+# Every key the spec reader accepts, given a bad value: one line naming the file and the key.
+_D = {"task": "OpenDrawer-v0", "demonstrator": "machine", "num_demos": 4}
+_M = {"name": "CQL", "policy": "cql"}
+_E = {"every": 100}
+_R = {"source": "robomimic", "task": "Lift", "num_demos": 2}
+BAD_VALUES = [
+    ({"name": 5}, "study.name has the wrong type"),
+    ({"title": ["x"]}, "study.title has the wrong type"),
+    ({"thesis": 6.7}, "study.thesis has the wrong type"),
+    ({"seeds": [-1]}, "study.seeds has an invalid value"),
+    ({"steps": 1.5}, "study.steps has the wrong type"),
+    ({"device": 0}, "study.device has the wrong type"),
+    ({"preset": "gpu-huge"}, "unknown preset 'gpu-huge'"),
+    ({"presets": ["cpu"]}, "study.presets has the wrong type"),
+    ({"datasets": {"task": "OpenDrawer-v0"}}, "datasets"),
+    ({"methods": [_M | {"policy": "ppo"}]}, "methods[0].policy has an invalid value"),
+    ({"methods": [_M | {"tau": 1}]}, "methods[0] has unknown key(s) ['tau']"),
+    ({"methods": [_M | {"name": 3}]}, "methods[0].name has the wrong type"),
+    ({"methods": [_M | {"overrides": ["batch_size=4"]}]}, "methods[0].overrides has the wrong type"),
+    ({"methods": [_M | {"overrides": {"seed": 4}}]}, "methods[0].overrides: ['seed']"),
+    ({"methods": [_M | {"goal": "> 0.5"}]}, "methods[0].goal: goal must read"),
+    ({"methods": [_M, _M]}, "methods have duplicate names"),
+    ({"evaluation": _E | {"every": 0}}, "evaluation.every has an invalid value"),
+    ({"evaluation": _E | {"episodes": 0}}, "evaluation.episodes has an invalid value"),
+    ({"evaluation": _E | {"final_episodes": -1}}, "evaluation.final_episodes has an invalid value"),
+    ({"evaluation": _E | {"checkpoints": ["first"]}}, "evaluation.checkpoints has an invalid value"),
+    ({"evaluation": _E | {"seed_base": 5}}, "evaluation.seed_base has an invalid value"),
+    ({"evaluation": _E | {"batch_size": 0}}, "evaluation.batch_size has an invalid value"),
+    ({"evaluation": _E | {"validation_split": 1.0}}, "evaluation.validation_split has an invalid value"),
+    ({"evaluation": _E | {"validation_every": 10}}, "evaluation.validation_every: needs validation_split"),
+    (
+        {"evaluation": _E | {"env_overrides": {"policy.path": "x"}}},
+        "evaluation.env_overrides: ['policy.path']",
+    ),
+    (
+        {"evaluation": _E | {"env_overrides": {"eval.n_episodes": 3}}},
+        "evaluation.env_overrides: ['eval.n_episodes']",
+    ),
+    ({"evaluation": _E | {"episode": 3}}, "evaluation has unknown key(s) ['episode']"),
+    ({"scan": {"mode": "random"}}, "scan.mode has an invalid value"),
+    ({"scan": {"parameters": {"lr": {"flag": "steps", "values": [1]}}}}, "scan.parameters.lr.flag: steps"),
+    (
+        {"scan": {"parameters": {"lr": {"flag": "policy.actor_lr", "values": []}}}},
+        "scan.parameters.lr.values has an invalid value",
+    ),
+    (
+        {"scan": {"parameters": {"lr": {"flag": "policy.actor_lr", "values": [1], "methods": ["X"]}}}},
+        "scan.parameters.lr.methods: no method named ['X']",
+    ),
+    ({"table": {"rows": "colour"}}, "table.rows has an invalid value"),
+    ({"table": {"columns": "colour"}}, "table.columns has an invalid value"),
+    ({"table": {"metric": "reward"}}, "table.metric has an invalid value"),
+    ({"table": {"metric": "demo_length"}}, "table.metric demo_length is for a spec without methods"),
+    ({"figures": [{"kind": "pie"}]}, "figures[0].kind has an invalid value"),
+    ({"figures": [{"kind": "band", "group": "colour"}]}, "figures[0].group has an invalid value"),
+    ({"figures": [{"kind": "band", "panel": "colour"}]}, "figures[0].panel has an invalid value"),
+    ({"figures": [{"kind": "band", "smoothing": 1.0}]}, "figures[0].smoothing has an invalid value"),
+    ({"save_every": 0}, "study.save_every has an invalid value"),
+    ({"log_every": -5}, "study.log_every has an invalid value"),
+    ({"notes": [3]}, "study.notes has an invalid value"),
+    ({"datasets": [_D | {"source": "minari"}]}, "datasets[0]"),
+    ({"datasets": [_D | {"demonstrator": "robot"}]}, "datasets[0].demonstrator: 'robot' is not one of"),
+    ({"datasets": [_D | {"num_demos": 0}]}, "datasets[0].num_demos has an invalid value"),
+    ({"datasets": [_D | {"demo_seed": -1}]}, "datasets[0].demo_seed has an invalid value"),
+    ({"datasets": [_D | {"obs_types": ["state", "state"]}]}, "datasets[0].obs_types"),
+    ({"datasets": [_D | {"extra_obs_types": 5}]}, "datasets[0].extra_obs_types"),
+    ({"datasets": [_D | {"label": 5}]}, "datasets[0].label has the wrong type"),
+    ({"datasets": [_D | {"demo_args": ["x"]}]}, "datasets[0].demo_args has the wrong type"),
+    ({"datasets": [_D | {"camera": "top"}]}, "datasets[0] has unknown key(s) ['camera']"),
+    (
+        {"datasets": [{"source": "robomimic", "task": "Lift", "file": "/no/such/low_dim.hdf5"}]},
+        "datasets[0].file",
+    ),
+    (
+        {"datasets": [{"source": "robomimic", "task": "Juggle", "num_demos": 2}]},
+        "datasets[0].task: unknown robomimic task",
+    ),
+    ({"datasets": [_R | {"state_keys": "robot0_eef_pos"}]}, "datasets[0].state_keys has the wrong type"),
+    ({"datasets": [_R | {"env_state_keys": {"a": 1}}]}, "datasets[0].env_state_keys has the wrong type"),
+    ({"datasets": [_R | {"demonstrator": 2}]}, "datasets[0].demonstrator has the wrong type"),
+    ({"datasets": [_R | {"num_demos": 0}]}, "datasets[0].num_demos has an invalid value"),
+    ({"datasets": [_R | {"file": "x.hdf5"}]}, "datasets[0].file: give a file or num_demos"),
+]
+
+
+@pytest.mark.parametrize(("change", "message"), BAD_VALUES, ids=[m for _, m in BAD_VALUES])
+def test_every_spec_key_with_a_bad_value_names_file_and_key(tmp_path, change, message):
+    spec = write_spec(tmp_path / "bad.yaml", **change)
+    with pytest.raises(SpecError, match=r"bad\.yaml") as e:
+        load_study(spec).check_files()
+    assert message in str(e.value) and "\n" not in str(e.value)
+
+
+def test_a_missing_spec_file_is_one_line_naming_it(tmp_path, capsys):
+    from lerobot_histcql.study.cli import main
+
+    missing = tmp_path / "nope.yaml"
+    assert main(["run", str(missing), "--out", str(tmp_path / "o")]) == 2
+    [line] = capsys.readouterr().err.strip().splitlines()
+    assert (
+        line.startswith(f"lerobot-histcql-study: {missing}: no such file") and not (tmp_path / "o").exists()
+    )
