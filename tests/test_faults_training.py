@@ -296,3 +296,34 @@ def test_non_finite_data_is_refused_before_the_first_update(tmp_path, monkeypatc
     assert line.startswith(f"lerobot-histcql-train: error: the dataset's '{key}' is not finite")
     assert "in episode 1, frame 3:" in line
     assert not (out / "metrics.jsonl").exists() and not (out / "checkpoints").exists()
+
+
+def _under_size_limit(limit: int):
+    """A child's setup: writes past `limit` bytes fail with EFBIG (SIGXFSZ ignored), as on a full disk."""
+    import resource
+
+    def setup() -> None:
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+
+    return setup
+
+
+def test_a_full_disk_while_saving_a_checkpoint_leaves_the_previous_one_and_no_staging(
+    two_checkpoints, tmp_path
+):
+    """A resumed run whose next checkpoint does not fit (a file-size limit: EFBIG): one line, exit 1,
+    `last` still names the previous checkpoint, byte for byte, and no staging folder is left."""
+    out = _copy(two_checkpoints, tmp_path)
+    previous = out / "checkpoints" / "000010"
+    files = {p: p.read_bytes() for p in previous.rglob("*") if p.is_file()}
+    limit = max(len(b) for b in files.values()) - 1  # the largest file of a checkpoint does not fit
+    proc = subprocess.run(_resume_args(out, "--steps=15", "--save_freq=5"), cwd=tmp_path, env=cli_env(),
+                          capture_output=True, text=True, timeout=300, preexec_fn=_under_size_limit(limit))  # fmt: skip
+    assert proc.returncode == 1, proc.stderr[-3000:]
+    assert "Traceback" not in proc.stderr
+    [line] = [x for x in proc.stderr.splitlines() if x.startswith("lerobot-histcql-train: error:")]
+    assert "cannot write checkpoint 000015" in line and "File too large" in line
+    assert os.readlink(out / "checkpoints" / "last") == "000010"
+    assert {p: p.read_bytes() for p in previous.rglob("*") if p.is_file()} == files
+    assert sorted(p.name for p in (out / "checkpoints").iterdir()) == ["000005", "000010", "last"]

@@ -26,8 +26,15 @@ from pathlib import Path
 
 from lerobot.common.train_utils import get_step_checkpoint_dir, get_step_identifier, save_checkpoint
 from lerobot.utils.constants import CHECKPOINTS_DIR, LAST_CHECKPOINT_LINK
+from safetensors import SafetensorError
 
 STAGING_PREFIX = ".staging-"
+
+
+class CheckpointWriteError(RuntimeError):
+    """A checkpoint could not be written (a full disk); its staging folder is removed."""
+
+
 BEST_LINK = "best"
 BEST_INFO_FILE = "best.json"
 MANIFEST_FILE = "manifest.json"
@@ -203,10 +210,23 @@ class CheckpointWriter:
 
     def _write(self, final: Path, step: int, extra: dict[str, dict] | None = None) -> None:
         self._before_save(step)
-        policy, optimizer, scheduler, preprocessor, postprocessor = self._parts
         staging = final.with_name(f"{STAGING_PREFIX}{final.name}-{os.getpid()}")
         if staging.exists():
             shutil.rmtree(staging)
+        try:
+            self._write_staging(staging, step, extra)
+        except (OSError, SafetensorError) as e:  # a full disk: the staging goes, `last` stays
+            shutil.rmtree(staging, ignore_errors=True)
+            raise CheckpointWriteError(
+                f"cannot write checkpoint {final.name} ({e}); the checkpoints already published are untouched"
+            ) from e
+        except BaseException:  # a signal's second stop
+            shutil.rmtree(staging, ignore_errors=True)
+            raise
+        publish_folder(staging, final)
+
+    def _write_staging(self, staging: Path, step: int, extra: dict[str, dict] | None) -> None:
+        policy, optimizer, scheduler, preprocessor, postprocessor = self._parts
         save_checkpoint(
             checkpoint_dir=staging,
             step=step,
@@ -223,7 +243,6 @@ class CheckpointWriter:
             (staging / name).write_text(json.dumps(content))
         write_manifest(staging, step)
         self._before_publish(staging, step)
-        publish_folder(staging, final)
 
     def save_step(self, step: int) -> Path:
         """`checkpoints/<step>`, then `checkpoints/last` -> it."""

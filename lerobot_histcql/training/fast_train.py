@@ -49,6 +49,7 @@ from lerobot_histcql.policies.config import ConfigValueError, DatasetFeatureErro
 from lerobot_histcql.training.checkpoints import (
     BestTracker,
     BrokenCheckpointError,
+    CheckpointWriteError,
     CheckpointWriter,
     checkpoint_step,
     remove_unpublished_checkpoints,
@@ -478,6 +479,7 @@ def main() -> None:
         DatasetFeatureError,
         UnsupportedPolicyError,
         BrokenCheckpointError,
+        CheckpointWriteError,
         ConfigValueError,
         NonFiniteDataError,
     ) as e:
