@@ -87,7 +87,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     for r in by_status.get("failed", []):
         print(f"FAILED {r['id']}: {r['error']}", file=sys.stderr)
     RUNNING.raise_if_stopped()
-    return 1 if by_status.get("failed") or by_status.get("busy") else 0
+    return 1 if by_status.get("failed") else 0
 
 
 def cmd_report(args: argparse.Namespace) -> int:
@@ -103,7 +103,11 @@ def cmd_export(args: argparse.Namespace) -> int:
 
     if not (args.dir / "runs").is_dir():
         raise SpecError(f"{args.dir}: no runs/ here; not a study folder")
-    copied = export_runs(args.dir.resolve(), args.to.resolve())
+    try:
+        copied = export_runs(args.dir.resolve(), args.to.resolve())
+    except OSError as e:  # a full disk, a file-size limit: the runs copied so far are whole
+        raise RecordError(f"export to {args.to} stopped: {e}; the store holds only whole runs, "
+                          "run the same command again to copy the rest") from e  # fmt: skip
     print(f"{len(copied)} finished runs copied to {args.to}")
     return 0
 
