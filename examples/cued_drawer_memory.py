@@ -27,16 +27,17 @@ TASK = "CuedDrawer-v0"
 OBS_TYPES = "handPose,handDofPos,drawerOpenings,cue"
 # Training sequences span the cue phase and the reach after it, so the memory has to carry the cue.
 SEQUENCE = 24
-# Per policy type: default training steps and the settings that fit two CPU cores.
+# Per policy type: default training steps and the settings that fit two CPU cores (the recurrent
+# types' `--policy.sequence_length` is set from --sequence-length).
 POLICIES = {
     "bc": (2000, ["--batch_size=256"]),
     "bc_rnn": (2000, [
-        "--policy.rnn_hidden_dim=128", "--policy.rnn_num_layers=2", f"--policy.sequence_length={SEQUENCE}",
+        "--policy.rnn_hidden_dim=128", "--policy.rnn_num_layers=2",
         "--policy.rnn_horizon=0", "--policy.actor_layer_dims=[]", "--policy.lr=1e-3", "--batch_size=64",
     ]),
     "cql_rnn": (3000, [
         "--policy.actor_layer_dims=[128,128]", "--policy.critic_layer_dims=[128,128]", "--policy.actor_lr=3e-4",
-        "--policy.critic_lr=3e-4", "--policy.target_tau=0.005", f"--policy.sequence_length={SEQUENCE}",
+        "--policy.critic_lr=3e-4", "--policy.target_tau=0.005",
         "--policy.recurrent_actor=true", "--policy.critic_rnn_hidden_dim=64", "--policy.critic_rnn_num_layers=1",
         "--policy.actor_rnn_hidden_dim=64", "--policy.actor_rnn_num_layers=1", "--batch_size=64",
     ]),
@@ -57,6 +58,10 @@ def main() -> None:
     )
     parser.add_argument("--eval-episodes", type=int, default=50)
     parser.add_argument(
+        "--sequence-length", type=int, default=SEQUENCE,
+        help="training window of bc_rnn and cql_rnn; the trainer refuses one longer than every demo",
+    )  # fmt: skip
+    parser.add_argument(
         "--policies", default=",".join(POLICIES), help="comma-separated subset of bc,bc_rnn,cql_rnn"
     )
     args = parser.parse_args()
@@ -76,6 +81,8 @@ def main() -> None:
         default_steps, settings = POLICIES[policy]
         steps = args.steps or default_steps
         run_dir = args.out / policy
+        if policy != "bc":
+            settings = [*settings, f"--policy.sequence_length={args.sequence_length}"]
         run("lerobot-histcql-train", f"--policy.type={policy}", "--policy.device=cpu", *settings,
             "--dataset.repo_id=examples/cued_drawer_machine", f"--dataset.root={root}",
             f"--steps={steps}", f"--save_freq={steps}", f"--log_freq={max(1, steps // 10)}", f"--env_eval_freq={steps}",

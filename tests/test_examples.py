@@ -94,6 +94,7 @@ def test_cued_drawer_memory_runs_all_three_policy_types(tmp_path: Path):
     out_dir = tmp_path / "memory"
     out = example(
         "cued_drawer_memory.py", "--out", out_dir, "--num-demos", "2", "--steps", "2", "--eval-episodes", "1",
+        "--sequence-length", "8",  # two demos are shorter than the default window
         cwd=tmp_path,
     )  # fmt: skip
     results = json.loads((out_dir / "results.json").read_text())
