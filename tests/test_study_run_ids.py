@@ -95,9 +95,9 @@ def test_every_packaged_spec_with_runs_has_a_record_or_is_not_run_yet():
     """The packaged specs without any record: listed, so a newly recorded one is not missed above."""
     recorded = {p.stem for p in RECORDS}
     assert set(packaged_specs()) - recorded == {
-        "appendix_a_1_cql",
         "appendix_a_2_cql_ext",
         "appendix_a_3_cql_rnn",
+        "iql_calql_human",
         "table_6_8",
     }
 

@@ -17,6 +17,8 @@ import pytest
 import torch
 from helpers import cli_env, run_cli
 
+from lerobot_histcql.policies import POLICY_TYPES
+
 BIN = Path(sys.executable).parent
 REPO = "test/open_drawer_machine"
 
@@ -344,7 +346,7 @@ def test_a_policy_type_of_another_package_is_refused_in_one_line(tmp_path):
     assert proc.returncode == 1
     assert proc.stderr.strip().splitlines()[-1] == (
         "lerobot-histcql-train: error: policy type 'act' is not one of this package's "
-        "(bc, bc_rnn, cql, cql_ext, cql_rnn): train it with lerobot-train"
+        f"({', '.join(POLICY_TYPES)}): train it with lerobot-train"
     )
     assert not (tmp_path / "run").exists()
 
