@@ -267,13 +267,38 @@ def test_config_values_out_of_range_are_refused_in_one_line_before_any_work(
     assert not (out / "checkpoints").exists() and not (out / "metrics.jsonl").exists()
 
 
-def test_a_batch_larger_than_the_dataset_is_named_in_one_line(dataset, tmp_path, monkeypatch, capfd):
-    """Batches are sampled with replacement, so it trains; the line says what it means."""
+def test_a_batch_larger_than_the_training_split_is_named_in_one_line(tmp_path, monkeypatch, capfd):
+    """Batches are sampled with replacement, so it trains; the line says what it means. (The held-out
+    last episode makes the whole dataset larger than the batch: only the training split is smaller.)"""
+    from histcql_helpers import make_synthetic_dataset
+
+    root = tmp_path / "dataset"
+    make_synthetic_dataset(root, lengths=(9, 6, 7, 100), repo_id=REPO)
     out = tmp_path / "run"
-    args = _train_args(dataset, out, "--steps=1", "--batch_size=100")
+    args = _train_args(root, out, "--steps=1", "--batch_size=100", "--dataset.eval_split=0.25")
     args.remove("--batch_size=8")
     assert _main(args, monkeypatch) == 0
     assert "--batch_size=100 is larger than the 22 training frames" in capfd.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("batch_size", "message"),
+    [
+        (23, "--batch_size=23 is larger than the whole dataset (22 frames): pass --batch_size=22 or less"),
+        (0, "--batch_size must be >= 1, got 0"),
+    ],
+)
+def test_a_batch_larger_than_the_whole_dataset_is_refused_in_one_line_before_any_work(
+    dataset, tmp_path, monkeypatch, capfd, batch_size, message
+):
+    out = tmp_path / "run"
+    args = _train_args(dataset, out, "--steps=1", f"--batch_size={batch_size}")
+    args.remove("--batch_size=8")
+    assert _main(args, monkeypatch) == 1
+    err = capfd.readouterr().err
+    assert "Traceback" not in err
+    assert f"lerobot-histcql-train: error: {message}" in err.splitlines()
+    assert not out.exists() or not any(out.iterdir())
 
 
 @pytest.mark.parametrize(

@@ -132,6 +132,7 @@ class FastTrainer:
         dataset, eval_dataset = make_train_eval_datasets(self.cfg)
         self.dataset_meta = dataset.meta
         _check_windows_fit(self.cfg.policy, dataset)
+        _check_batch_fits(self.cfg.batch_size, dataset, eval_dataset)
         delta = resolve_delta_timestamps(self.cfg.policy, dataset.meta)
         self.train_data = InMemoryWindowDataset(dataset, delta, device=self.device)
         if self.cfg.batch_size > self.train_data.num_frames:  # sampling is with replacement: allowed
@@ -410,6 +411,22 @@ class FastTrainer:
         self.policy.push_model_to_hub(self.cfg, dataset_meta=self.dataset_meta)
         self.preprocessor.push_to_hub(self.cfg.policy.repo_id)
         self.postprocessor.push_to_hub(self.cfg.policy.repo_id)
+
+
+def _check_batch_fits(batch_size: int, dataset, eval_dataset) -> None:
+    """A batch larger than every frame the run reads (both splits) is a mistake, not a sampling choice.
+
+    A batch larger than the training split alone is allowed: sampling is with replacement.
+    """
+    if batch_size < 1:
+        raise ConfigValueError(f"--batch_size must be >= 1, got {batch_size}")
+    total = dataset.num_frames + (eval_dataset.num_frames if eval_dataset is not None else 0)
+    if batch_size > total:
+        raise ConfigValueError(
+            f"--batch_size={batch_size} is larger than the whole dataset ({total} frames"
+            f"{', held-out episodes included' if eval_dataset is not None else ''}): "
+            f"pass --batch_size={total} or less"
+        )
 
 
 def _check_windows_fit(policy: HistcqlConfig, dataset) -> None:
