@@ -8,7 +8,10 @@ differing dimension, even where the sizes happen to agree.
 
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass, field
+from pathlib import Path
+from types import TracebackType
 from typing import Any
 
 from lerobot.processor import ObservationProcessorStep, ProcessorStepRegistry
@@ -30,6 +33,23 @@ def names_list(names: Any, size: int) -> list[str]:
     return [str(i) for i in range(size)]
 
 
+def report_feature_mismatches_in_one_line() -> None:
+    """Make an uncaught `FeatureMismatchError` end the process with one line (`<command>: error: ...`,
+    exit 1) instead of a traceback; every other exception goes to the previous hook unchanged.
+
+    The plugin installs it on import: in `lerobot-eval` the error is raised inside LeRobot's own loop.
+    """
+    previous = sys.excepthook
+
+    def hook(kind: type[BaseException], error: BaseException, tb: TracebackType | None) -> None:
+        if issubclass(kind, FeatureMismatchError):
+            print(f"{Path(sys.argv[0]).name}: error: {kind.__name__}: {error}", file=sys.stderr)
+        else:
+            previous(kind, error, tb)
+
+    sys.excepthook = hook
+
+
 def check_feature_names(expected: dict[str, list[str]], actual: dict[str, list[str]]) -> None:
     """Raise `FeatureMismatchError` naming the first dimension where `actual` differs from `expected`.
 
@@ -47,6 +67,26 @@ def check_feature_names(expected: dict[str, list[str]], actual: dict[str, list[s
                     f"'{key}' dimension {i} differs: the policy was trained on '{w}' but the environment "
                     f"provides '{g}' (trained on {len(want)} dimensions, offered {len(got)})"
                 )
+
+
+def check_checkpoint_shapes(trained: dict[str, list[int]], offered: dict[str, list[int]]) -> None:
+    """Raise `FeatureMismatchError` for the first feature a checkpoint was trained on (key -> shape, from
+    its `config.json`) that `offered` (the features it is loaded with) lacks or gives another shape.
+
+    `lerobot-eval` replaces a checkpoint's action feature by the env's before loading the weights; without
+    this the first sign of another env is a state-dict size mismatch deep in a traceback.
+    """
+    for key, want in trained.items():
+        if key not in offered:
+            raise FeatureMismatchError(
+                f"the checkpoint was trained on '{key}' but it is loaded without it (offered: {sorted(offered)})"
+            )
+        got = list(offered[key])
+        if list(want) != got:
+            raise FeatureMismatchError(
+                f"'{key}' is offered with shape {tuple(got)} (under lerobot-eval: the env's) but the "
+                f"checkpoint was trained on shape {tuple(want)}"
+            )
 
 
 @dataclass

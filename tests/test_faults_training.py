@@ -352,3 +352,24 @@ def test_a_full_disk_while_saving_a_checkpoint_leaves_the_previous_one_and_no_st
     assert os.readlink(out / "checkpoints" / "last") == "000010"
     assert {p: p.read_bytes() for p in previous.rglob("*") if p.is_file()} == files
     assert sorted(p.name for p in (out / "checkpoints").iterdir()) == ["000005", "000010", "last"]
+
+
+def test_lerobot_eval_of_a_checkpoint_the_env_does_not_fit_is_one_line(two_checkpoints, tmp_path):
+    """The real `lerobot-eval`: a checkpoint trained on other features than the env's (the synthetic
+    data's 4 action dimensions against OpenDrawer's 11) ends in one line naming the feature, expected
+    against found, and no traceback (it was a state-dict size mismatch deep in one)."""
+    checkpoint = two_checkpoints / "checkpoints" / "last" / "pretrained_model"
+    proc = subprocess.run(
+        [str(BIN / "lerobot-eval"), f"--policy.path={checkpoint}", "--policy.device=cpu",
+         f"--output_dir={tmp_path / 'eval'}", "--env.type=grasp", "--env.task=OpenDrawer-v0",
+         "--eval.n_episodes=1", "--eval.batch_size=1", "--eval.use_async_envs=false"],
+        cwd=tmp_path, env=cli_env(), capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert proc.returncode == 1, proc.stderr[-3000:]
+    assert "Traceback" not in proc.stderr, proc.stderr[-3000:]
+    [line] = [x for x in proc.stderr.splitlines() if "error:" in x]
+    assert line == (
+        "lerobot-eval: error: FeatureMismatchError: 'action' is offered with shape (11,) (under lerobot-eval: "
+        "the env's) but the checkpoint was trained on shape (4,)"
+    ), line
+    assert not (tmp_path / "eval" / "eval_info.json").exists()

@@ -18,8 +18,15 @@ trainer (`lerobot-histcql-train`) uses four things more, and only these:
 Its critic diagnostics (`lerobot_histcql.diagnostics`) read the CQL types' `q_values(batch)` too.
 """
 
+import json
+from pathlib import Path
+from typing import Any
+
+from huggingface_hub.constants import CONFIG_NAME
+from lerobot.configs.policies import PreTrainedConfig
 from lerobot.policies.pretrained import PreTrainedPolicy
 
+from lerobot_histcql.feature_names import check_checkpoint_shapes
 from lerobot_histcql.model_card import HistcqlModelCardMixin
 from lerobot_histcql.policies.config import HistcqlConfig
 
@@ -35,6 +42,25 @@ class HistcqlPolicy(HistcqlModelCardMixin, PreTrainedPolicy):
         super().__init__(config)
         config.validate_features()
         self.metrics_as_floats = True
+
+    @classmethod
+    def from_pretrained(
+        cls, pretrained_name_or_path: str | Path, *, config: PreTrainedConfig | None = None, **kwargs: Any
+    ):
+        """LeRobot's loader, after checking that `config`'s features have the checkpoint's shapes.
+
+        `lerobot-eval` sets the action feature from the env: another env's action size is named here,
+        expected against found, instead of failing as a state-dict size mismatch.
+        """
+        saved = Path(pretrained_name_or_path) / CONFIG_NAME
+        if config is not None and saved.is_file():
+            trained = json.loads(saved.read_text())
+            check_checkpoint_shapes(
+                {k: f["shape"] for part in ("input_features", "output_features")
+                 for k, f in (trained.get(part) or {}).items()},
+                {k: list(f.shape) for k, f in {**config.input_features, **config.output_features}.items()},
+            )  # fmt: skip
+        return super().from_pretrained(pretrained_name_or_path, config=config, **kwargs)
 
     def update(self) -> None:
         """After each optimizer step; nothing to do unless the policy keeps target networks."""
