@@ -373,3 +373,29 @@ def test_lerobot_eval_of_a_checkpoint_the_env_does_not_fit_is_one_line(two_check
         "the env's) but the checkpoint was trained on shape (4,)"
     ), line
     assert not (tmp_path / "eval" / "eval_info.json").exists()
+
+
+@pytest.mark.parametrize(
+    ("flags", "message"),
+    [
+        (["--policy.actor_layer_dims=[32]"],
+         "with another network: --policy.actor_layer_dims is [32] but the checkpoint was trained with [16] "
+         "('head.out.weight' would be (4, 32) against (4, 16) in the checkpoint)"),
+        (["--policy.type=cql"],
+         "as another policy: --policy.type is 'cql' but the checkpoint was trained as 'bc'"),
+    ],
+)  # fmt: skip
+def test_a_resume_with_another_policy_type_or_network_size_is_refused_in_one_line(
+    two_checkpoints, tmp_path, monkeypatch, capfd, flags, message
+):
+    """Not a state-dict traceback, not a half-loaded network: one line naming the field, expected against
+    found, exit 1, and the run's files untouched."""
+    out = _copy(two_checkpoints, tmp_path)
+    files = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    assert _main(_resume_args(out, "--steps=15", *flags), monkeypatch) == 1
+    err = capfd.readouterr().err
+    assert "Traceback" not in err
+    [line] = [x for x in err.splitlines() if x.startswith("lerobot-histcql-train: error:")]
+    assert line.startswith(f"lerobot-histcql-train: error: cannot resume {out / 'checkpoints' / 'last'} ")
+    assert message in line, line
+    assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == files

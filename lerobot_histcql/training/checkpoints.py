@@ -14,6 +14,7 @@ complete checkpoint of the run or refuses (`resume_checkpoint`).
 
 from __future__ import annotations
 
+import copy
 import hashlib
 import json
 import logging
@@ -282,3 +283,59 @@ class BestTracker:
     def record(self, metric: str, value: float, step: int) -> dict:
         self.info = {"metric": metric, "value": value, "step": step}
         return self.info
+
+
+class ResumeMismatchError(ValueError):
+    """`--resume=true` with a policy that is not the checkpoint's (another type or other network shapes)."""
+
+
+def _saved_policy_config(checkpoint: Path) -> dict:
+    return json.loads((checkpoint / "pretrained_model" / "config.json").read_text())
+
+
+def check_resumed_type(policy_type: str | None, checkpoint: Path) -> None:
+    """A `--policy.type` given with `--resume=true` must be the checkpoint's own."""
+    trained = _saved_policy_config(checkpoint).get("type")
+    if policy_type is not None and policy_type != trained:
+        raise ResumeMismatchError(
+            f"cannot resume {checkpoint} as another policy: --policy.type is '{policy_type}' but the checkpoint "
+            f"was trained as '{trained}' (leave --policy.type out, or start a new run in another --output_dir)"
+        )
+
+
+def check_resumed_network(policy_cfg, checkpoint: Path) -> None:
+    """Refuse a resume whose `--policy.*` values build other network shapes than the checkpoint's weights,
+    naming the fields that differ, expected against found.
+
+    LeRobot loads the weights non-strictly: a changed head would start half from scratch, a changed size
+    fails as a state-dict size mismatch. A fresh policy of the new config is compared, by parameter name and
+    shape, with the weights file's header (no weights are read).
+    """
+    import draccus
+    from lerobot.policies.factory import get_policy_class
+    from safetensors import safe_open
+
+    config = copy.deepcopy(policy_cfg)
+    config.pretrained_path = None
+    fresh = {k: tuple(v.shape) for k, v in get_policy_class(config.type)(config).state_dict().items()}
+    with safe_open(checkpoint / "pretrained_model" / "model.safetensors", "pt") as weights:
+        saved = {k: tuple(weights.get_slice(k).get_shape()) for k in weights.keys()}  # noqa: SIM118
+    # Keys only in `fresh` may be shared tensors the writer stored once; keys only in `saved` may not.
+    differs = [k for k in saved if fresh.get(k) != saved[k]]
+    if not differs:
+        return
+    trained = _saved_policy_config(checkpoint)
+    now = draccus.encode(policy_cfg)
+    fields = [
+        k for k in trained if k in now and k not in ("pretrained_path", "device") and now[k] != trained[k]
+    ]
+    changed = "; ".join(
+        f"--policy.{k} is {json.dumps(now[k])} but the checkpoint was trained with {json.dumps(trained[k])}"
+        for k in fields
+    )
+    first = differs[0]
+    raise ResumeMismatchError(
+        f"cannot resume {checkpoint} with another network: "
+        f"{changed or 'the policy builds other parameters'} ('{first}' would be "
+        f"{fresh.get(first, 'absent')} against {saved[first]} in the checkpoint)"
+    )

@@ -51,6 +51,9 @@ from lerobot_histcql.training.checkpoints import (
     BrokenCheckpointError,
     CheckpointWriteError,
     CheckpointWriter,
+    ResumeMismatchError,
+    check_resumed_network,
+    check_resumed_type,
     checkpoint_step,
     remove_unpublished_checkpoints,
     resume_checkpoint,
@@ -124,6 +127,7 @@ class FastTrainer:
         if checkpoint != Path(self.cfg.checkpoint_path):
             self.cfg.checkpoint_path = checkpoint
             self.cfg.policy.pretrained_path = checkpoint / "pretrained_model"
+        check_resumed_network(self.cfg.policy, checkpoint)
 
     def _load_data(self) -> None:
         """LeRobot's own train / held-out split, moved onto the device as tensors."""
@@ -476,6 +480,7 @@ def _resume_from_a_complete_checkpoint(argv: list[str]) -> list[str]:
     path = Path(config_path)
     checkpoint = path.parent.parent if path.name == "train_config.json" else path.parent
     chosen = resume_checkpoint(checkpoint)
+    check_resumed_type(parser.parse_arg("policy.type", argv), chosen)  # before the parser meets it
     if chosen == checkpoint:
         return argv
     new_path = f"--config_path={chosen / 'pretrained_model' / 'train_config.json'}"
@@ -499,6 +504,7 @@ def main() -> None:
         CheckpointWriteError,
         ConfigValueError,
         NonFiniteDataError,
+        ResumeMismatchError,
     ) as e:
         sys.exit(f"lerobot-histcql-train: error: {e}")
 
