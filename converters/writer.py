@@ -278,11 +278,26 @@ def write_dataset(
         ) from exc
     try:
         built = staging / "dataset"
-        _write_bulk(source, built, fps, task or "", robot_type)
-        (built / SOURCE_INFO_PATH).write_text(json.dumps(source_info(source), indent=2))
-        if final_root.exists():
+        try:
+            _write_bulk(source, built, fps, task or "", robot_type)
+            (built / SOURCE_INFO_PATH).write_text(json.dumps(source_info(source), indent=2))
+        except OSError as exc:  # a full disk or a file-size limit (pyarrow's errors are OSErrors too)
+            reason = os.strerror(exc.errno) if exc.errno else " ".join(str(exc).split())
+            unchanged = "the existing dataset is unchanged" if final_root.exists() else "nothing was written"
+            raise ConversionError(
+                f"cannot write the dataset ({reason}); {unchanged}", file=final_root
+            ) from exc
+        replaced = final_root.exists()
+        if replaced:
             os.replace(final_root, staging / "replaced")
-        os.replace(built, final_root)
+        try:
+            os.replace(built, final_root)
+        except OSError as exc:  # put the old dataset back before the staging folder is removed
+            if replaced:
+                os.replace(staging / "replaced", final_root)
+            raise ConversionError(
+                f"cannot move the dataset into place ({exc.strerror or exc})", file=final_root
+            ) from exc
     finally:
         shutil.rmtree(staging, ignore_errors=True)
         os.close(lock)
