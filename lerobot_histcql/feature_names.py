@@ -8,10 +8,7 @@ differing dimension, even where the sizes happen to agree.
 
 from __future__ import annotations
 
-import sys
 from dataclasses import dataclass, field
-from pathlib import Path
-from types import TracebackType
 from typing import Any
 
 from lerobot.processor import ObservationProcessorStep, ProcessorStepRegistry
@@ -31,23 +28,6 @@ def names_list(names: Any, size: int) -> list[str]:
     if isinstance(names, (list, tuple)) and len(names) == size and all(isinstance(n, str) for n in names):
         return list(names)
     return [str(i) for i in range(size)]
-
-
-def report_feature_mismatches_in_one_line() -> None:
-    """Make an uncaught `FeatureMismatchError` end the process with one line (`<command>: error: ...`,
-    exit 1) instead of a traceback; every other exception goes to the previous hook unchanged.
-
-    The plugin installs it on import: in `lerobot-eval` the error is raised inside LeRobot's own loop.
-    """
-    previous = sys.excepthook
-
-    def hook(kind: type[BaseException], error: BaseException, tb: TracebackType | None) -> None:
-        if issubclass(kind, FeatureMismatchError):
-            print(f"{Path(sys.argv[0]).name}: error: {kind.__name__}: {error}", file=sys.stderr)
-        else:
-            previous(kind, error, tb)
-
-    sys.excepthook = hook
 
 
 def check_feature_names(expected: dict[str, list[str]], actual: dict[str, list[str]]) -> None:

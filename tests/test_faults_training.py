@@ -399,3 +399,27 @@ def test_a_resume_with_another_policy_type_or_network_size_is_refused_in_one_lin
     assert line.startswith(f"lerobot-histcql-train: error: cannot resume {out / 'checkpoints' / 'last'} ")
     assert message in line, line
     assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == files
+
+
+def test_lerobot_train_refuses_non_finite_data_before_the_first_update(tmp_path):
+    """The real `lerobot-train` with one of this package's policy types: the policy, built with the
+    dataset's metadata, reads its numeric files first; one line names feature, episode and frame."""
+    from histcql_helpers import make_synthetic_dataset
+
+    root = tmp_path / "dataset"
+    make_synthetic_dataset(root, repo_id=REPO, corrupt={(2, 4): {"next.reward": float("inf")}})
+    out = tmp_path / "run"
+    proc = subprocess.run(
+        [str(BIN / "lerobot-train"), f"--dataset.repo_id={REPO}", f"--dataset.root={root}", f"--output_dir={out}",
+         "--policy.type=cql", "--policy.actor_layer_dims=[16]", "--policy.critic_layer_dims=[16]",
+         "--policy.device=cpu", "--policy.push_to_hub=false", "--batch_size=4", "--steps=2", "--num_workers=0"],
+        cwd=tmp_path, env=cli_env(), capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert proc.returncode == 1, proc.stderr[-3000:]
+    assert "Traceback" not in proc.stderr, proc.stderr[-3000:]
+    [line] = [x for x in proc.stderr.splitlines() if "error:" in x]
+    assert line.startswith(
+        "lerobot-train: error: NonFiniteDataError: the dataset's 'next.reward' is not finite"
+    )
+    assert "in episode 2, frame 4:" in line
+    assert not (out / "checkpoints").exists()

@@ -11,6 +11,7 @@ replaced by the episode's first or last frame and flagged as padding.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -42,6 +43,36 @@ def raise_if_non_finite(
         f"frame {int(frame_of_row[row])}{more}: training on it would make every update NaN; fix or drop "
         "those frames in the dataset"
     )
+
+
+def _column_as_rows(column) -> np.ndarray:
+    """A parquet column as an [N, ...] array (list columns flattened row by row)."""
+    import pyarrow as pa
+
+    column = column.combine_chunks()
+    if pa.types.is_list(column.type) or pa.types.is_fixed_size_list(column.type):
+        return column.flatten().to_numpy(zero_copy_only=False).reshape(len(column), -1)
+    return column.to_numpy(zero_copy_only=False)
+
+
+def raise_if_dataset_non_finite(meta) -> None:
+    """`NonFiniteDataError` for the first frame of a LeRobot dataset (its `LeRobotDatasetMetadata`) whose
+    learned-from features hold NaN or an infinity: the check `lerobot-train` runs when it builds one of
+    this package's policies, before its first update (it reads only the numeric columns' files)."""
+    import pyarrow.parquet as pq
+
+    keys = [
+        k
+        for k, ft in meta.features.items()
+        if k.startswith(CHECKED_FINITE) and str(ft["dtype"]).startswith("float")
+    ]
+    for path in sorted(Path(meta.root, "data").glob("**/*.parquet")):
+        table = pq.read_table(path, columns=[*keys, "episode_index", "frame_index"])
+        episode, frame = (
+            _column_as_rows(table.column(k)).reshape(-1) for k in ("episode_index", "frame_index")
+        )
+        for key in keys:
+            raise_if_non_finite(key, _column_as_rows(table.column(key)), episode, frame)
 
 
 class InMemoryWindowDataset:

@@ -24,8 +24,10 @@ from typing import Any
 
 from huggingface_hub.constants import CONFIG_NAME
 from lerobot.configs.policies import PreTrainedConfig
+from lerobot.datasets.dataset_metadata import LeRobotDatasetMetadata
 from lerobot.policies.pretrained import PreTrainedPolicy
 
+from lerobot_histcql.data.in_memory import raise_if_dataset_non_finite
 from lerobot_histcql.feature_names import check_checkpoint_shapes
 from lerobot_histcql.model_card import HistcqlModelCardMixin
 from lerobot_histcql.policies.config import HistcqlConfig
@@ -38,9 +40,11 @@ class HistcqlPolicy(HistcqlModelCardMixin, PreTrainedPolicy):
     config_class = HistcqlConfig
     name = "histcql"
 
-    def __init__(self, config: HistcqlConfig) -> None:
+    def __init__(self, config: HistcqlConfig, dataset_meta: Any = None) -> None:
         super().__init__(config)
         config.validate_features()
+        if isinstance(dataset_meta, LeRobotDatasetMetadata):  # built for training (lerobot-train, ours)
+            raise_if_dataset_non_finite(dataset_meta)
         self.metrics_as_floats = True
 
     @classmethod

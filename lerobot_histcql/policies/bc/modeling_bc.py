@@ -23,7 +23,7 @@ class BCPolicy(HistcqlPolicy):
     name = "bc"
 
     def __init__(self, config: BCConfig, dataset_stats: Any = None, dataset_meta: Any = None, **kwargs: Any):
-        super().__init__(config)
+        super().__init__(config, dataset_meta)
         self.config: BCConfig = config
         self.obs_keys = config.observation_keys
         d = config.observation_dim

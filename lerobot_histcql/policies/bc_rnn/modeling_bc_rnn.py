@@ -26,7 +26,7 @@ class BCRNNPolicy(HistcqlPolicy):
     def __init__(
         self, config: BCRNNConfig, dataset_stats: Any = None, dataset_meta: Any = None, **kwargs: Any
     ):
-        super().__init__(config)
+        super().__init__(config, dataset_meta)
         self.config: BCRNNConfig = config
         self.obs_keys = config.observation_keys
         self.rnn = RNNEncoder(

@@ -32,7 +32,7 @@ class CQLPolicy(HistcqlPolicy):
     name = "cql"
 
     def __init__(self, config: CQLConfig, dataset_stats: Any = None, dataset_meta: Any = None, **kwargs: Any):
-        super().__init__(config)
+        super().__init__(config, dataset_meta)
         self.config: CQLConfig = config
         on_cpu = str(config.device).startswith("cpu")
         if config.retain_cpu_memory and on_cpu:
