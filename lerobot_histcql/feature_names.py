@@ -49,6 +49,26 @@ def check_feature_names(expected: dict[str, list[str]], actual: dict[str, list[s
                 )
 
 
+def check_checkpoint_shapes(trained: dict[str, list[int]], offered: dict[str, list[int]]) -> None:
+    """Raise `FeatureMismatchError` for the first feature a checkpoint was trained on (key -> shape, from
+    its `config.json`) that `offered` (the features it is loaded with) lacks or gives another shape.
+
+    `lerobot-eval` replaces a checkpoint's action feature by the env's before loading the weights; without
+    this the first sign of another env is a state-dict size mismatch deep in a traceback.
+    """
+    for key, want in trained.items():
+        if key not in offered:
+            raise FeatureMismatchError(
+                f"the checkpoint was trained on '{key}' but it is loaded without it (offered: {sorted(offered)})"
+            )
+        got = list(offered[key])
+        if list(want) != got:
+            raise FeatureMismatchError(
+                f"'{key}' is offered with shape {tuple(got)} (under lerobot-eval: the env's) but the "
+                f"checkpoint was trained on shape {tuple(want)}"
+            )
+
+
 @dataclass
 @ProcessorStepRegistry.register(name="histcql_attach_feature_names")
 class AttachFeatureNamesStep(ObservationProcessorStep):

@@ -267,13 +267,38 @@ def test_config_values_out_of_range_are_refused_in_one_line_before_any_work(
     assert not (out / "checkpoints").exists() and not (out / "metrics.jsonl").exists()
 
 
-def test_a_batch_larger_than_the_dataset_is_named_in_one_line(dataset, tmp_path, monkeypatch, capfd):
-    """Batches are sampled with replacement, so it trains; the line says what it means."""
+def test_a_batch_larger_than_the_training_split_is_named_in_one_line(tmp_path, monkeypatch, capfd):
+    """Batches are sampled with replacement, so it trains; the line says what it means. (The held-out
+    last episode makes the whole dataset larger than the batch: only the training split is smaller.)"""
+    from histcql_helpers import make_synthetic_dataset
+
+    root = tmp_path / "dataset"
+    make_synthetic_dataset(root, lengths=(9, 6, 7, 100), repo_id=REPO)
     out = tmp_path / "run"
-    args = _train_args(dataset, out, "--steps=1", "--batch_size=100")
+    args = _train_args(root, out, "--steps=1", "--batch_size=100", "--dataset.eval_split=0.25")
     args.remove("--batch_size=8")
     assert _main(args, monkeypatch) == 0
     assert "--batch_size=100 is larger than the 22 training frames" in capfd.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("batch_size", "message"),
+    [
+        (23, "--batch_size=23 is larger than the whole dataset (22 frames): pass --batch_size=22 or less"),
+        (0, "--batch_size must be >= 1, got 0"),
+    ],
+)
+def test_a_batch_larger_than_the_whole_dataset_is_refused_in_one_line_before_any_work(
+    dataset, tmp_path, monkeypatch, capfd, batch_size, message
+):
+    out = tmp_path / "run"
+    args = _train_args(dataset, out, "--steps=1", f"--batch_size={batch_size}")
+    args.remove("--batch_size=8")
+    assert _main(args, monkeypatch) == 1
+    err = capfd.readouterr().err
+    assert "Traceback" not in err
+    assert f"lerobot-histcql-train: error: {message}" in err.splitlines()
+    assert not out.exists() or not any(out.iterdir())
 
 
 @pytest.mark.parametrize(
@@ -327,3 +352,74 @@ def test_a_full_disk_while_saving_a_checkpoint_leaves_the_previous_one_and_no_st
     assert os.readlink(out / "checkpoints" / "last") == "000010"
     assert {p: p.read_bytes() for p in previous.rglob("*") if p.is_file()} == files
     assert sorted(p.name for p in (out / "checkpoints").iterdir()) == ["000005", "000010", "last"]
+
+
+def test_lerobot_eval_of_a_checkpoint_the_env_does_not_fit_is_one_line(two_checkpoints, tmp_path):
+    """The real `lerobot-eval`: a checkpoint trained on other features than the env's (the synthetic
+    data's 4 action dimensions against OpenDrawer's 11) ends in one line naming the feature, expected
+    against found, and no traceback (it was a state-dict size mismatch deep in one)."""
+    checkpoint = two_checkpoints / "checkpoints" / "last" / "pretrained_model"
+    proc = subprocess.run(
+        [str(BIN / "lerobot-eval"), f"--policy.path={checkpoint}", "--policy.device=cpu",
+         f"--output_dir={tmp_path / 'eval'}", "--env.type=grasp", "--env.task=OpenDrawer-v0",
+         "--eval.n_episodes=1", "--eval.batch_size=1", "--eval.use_async_envs=false"],
+        cwd=tmp_path, env=cli_env(), capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert proc.returncode == 1, proc.stderr[-3000:]
+    assert "Traceback" not in proc.stderr, proc.stderr[-3000:]
+    [line] = [x for x in proc.stderr.splitlines() if "error:" in x]
+    assert line == (
+        "lerobot-eval: error: FeatureMismatchError: 'action' is offered with shape (11,) (under lerobot-eval: "
+        "the env's) but the checkpoint was trained on shape (4,)"
+    ), line
+    assert not (tmp_path / "eval" / "eval_info.json").exists()
+
+
+@pytest.mark.parametrize(
+    ("flags", "message"),
+    [
+        (["--policy.actor_layer_dims=[32]"],
+         "with another network: --policy.actor_layer_dims is [32] but the checkpoint was trained with [16] "
+         "('head.out.weight' would be (4, 32) against (4, 16) in the checkpoint)"),
+        (["--policy.type=cql"],
+         "as another policy: --policy.type is 'cql' but the checkpoint was trained as 'bc'"),
+    ],
+)  # fmt: skip
+def test_a_resume_with_another_policy_type_or_network_size_is_refused_in_one_line(
+    two_checkpoints, tmp_path, monkeypatch, capfd, flags, message
+):
+    """Not a state-dict traceback, not a half-loaded network: one line naming the field, expected against
+    found, exit 1, and the run's files untouched."""
+    out = _copy(two_checkpoints, tmp_path)
+    files = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    assert _main(_resume_args(out, "--steps=15", *flags), monkeypatch) == 1
+    err = capfd.readouterr().err
+    assert "Traceback" not in err
+    [line] = [x for x in err.splitlines() if x.startswith("lerobot-histcql-train: error:")]
+    assert line.startswith(f"lerobot-histcql-train: error: cannot resume {out / 'checkpoints' / 'last'} ")
+    assert message in line, line
+    assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == files
+
+
+def test_lerobot_train_refuses_non_finite_data_before_the_first_update(tmp_path):
+    """The real `lerobot-train` with one of this package's policy types: the policy, built with the
+    dataset's metadata, reads its numeric files first; one line names feature, episode and frame."""
+    from histcql_helpers import make_synthetic_dataset
+
+    root = tmp_path / "dataset"
+    make_synthetic_dataset(root, repo_id=REPO, corrupt={(2, 4): {"next.reward": float("inf")}})
+    out = tmp_path / "run"
+    proc = subprocess.run(
+        [str(BIN / "lerobot-train"), f"--dataset.repo_id={REPO}", f"--dataset.root={root}", f"--output_dir={out}",
+         "--policy.type=cql", "--policy.actor_layer_dims=[16]", "--policy.critic_layer_dims=[16]",
+         "--policy.device=cpu", "--policy.push_to_hub=false", "--batch_size=4", "--steps=2", "--num_workers=0"],
+        cwd=tmp_path, env=cli_env(), capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert proc.returncode == 1, proc.stderr[-3000:]
+    assert "Traceback" not in proc.stderr, proc.stderr[-3000:]
+    [line] = [x for x in proc.stderr.splitlines() if "error:" in x]
+    assert line.startswith(
+        "lerobot-train: error: NonFiniteDataError: the dataset's 'next.reward' is not finite"
+    )
+    assert "in episode 2, frame 4:" in line
+    assert not (out / "checkpoints").exists()

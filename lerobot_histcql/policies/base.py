@@ -18,8 +18,17 @@ trainer (`lerobot-histcql-train`) uses four things more, and only these:
 Its critic diagnostics (`lerobot_histcql.diagnostics`) read the CQL types' `q_values(batch)` too.
 """
 
+import json
+from pathlib import Path
+from typing import Any
+
+from huggingface_hub.constants import CONFIG_NAME
+from lerobot.configs.policies import PreTrainedConfig
+from lerobot.datasets.dataset_metadata import LeRobotDatasetMetadata
 from lerobot.policies.pretrained import PreTrainedPolicy
 
+from lerobot_histcql.data.in_memory import raise_if_dataset_non_finite
+from lerobot_histcql.feature_names import check_checkpoint_shapes
 from lerobot_histcql.model_card import HistcqlModelCardMixin
 from lerobot_histcql.policies.config import HistcqlConfig
 
@@ -31,10 +40,31 @@ class HistcqlPolicy(HistcqlModelCardMixin, PreTrainedPolicy):
     config_class = HistcqlConfig
     name = "histcql"
 
-    def __init__(self, config: HistcqlConfig) -> None:
+    def __init__(self, config: HistcqlConfig, dataset_meta: Any = None) -> None:
         super().__init__(config)
         config.validate_features()
+        if isinstance(dataset_meta, LeRobotDatasetMetadata):  # built for training (lerobot-train, ours)
+            raise_if_dataset_non_finite(dataset_meta)
         self.metrics_as_floats = True
+
+    @classmethod
+    def from_pretrained(
+        cls, pretrained_name_or_path: str | Path, *, config: PreTrainedConfig | None = None, **kwargs: Any
+    ):
+        """LeRobot's loader, after checking that `config`'s features have the checkpoint's shapes.
+
+        `lerobot-eval` sets the action feature from the env: another env's action size is named here,
+        expected against found, instead of failing as a state-dict size mismatch.
+        """
+        saved = Path(pretrained_name_or_path) / CONFIG_NAME
+        if config is not None and saved.is_file():
+            trained = json.loads(saved.read_text())
+            check_checkpoint_shapes(
+                {k: f["shape"] for part in ("input_features", "output_features")
+                 for k, f in (trained.get(part) or {}).items()},
+                {k: list(f.shape) for k, f in {**config.input_features, **config.output_features}.items()},
+            )  # fmt: skip
+        return super().from_pretrained(pretrained_name_or_path, config=config, **kwargs)
 
     def update(self) -> None:
         """After each optimizer step; nothing to do unless the policy keeps target networks."""

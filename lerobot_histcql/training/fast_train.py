@@ -51,6 +51,9 @@ from lerobot_histcql.training.checkpoints import (
     BrokenCheckpointError,
     CheckpointWriteError,
     CheckpointWriter,
+    ResumeMismatchError,
+    check_resumed_network,
+    check_resumed_type,
     checkpoint_step,
     remove_unpublished_checkpoints,
     resume_checkpoint,
@@ -124,6 +127,7 @@ class FastTrainer:
         if checkpoint != Path(self.cfg.checkpoint_path):
             self.cfg.checkpoint_path = checkpoint
             self.cfg.policy.pretrained_path = checkpoint / "pretrained_model"
+        check_resumed_network(self.cfg.policy, checkpoint)
 
     def _load_data(self) -> None:
         """LeRobot's own train / held-out split, moved onto the device as tensors."""
@@ -132,6 +136,7 @@ class FastTrainer:
         dataset, eval_dataset = make_train_eval_datasets(self.cfg)
         self.dataset_meta = dataset.meta
         _check_windows_fit(self.cfg.policy, dataset)
+        _check_batch_fits(self.cfg.batch_size, dataset, eval_dataset)
         delta = resolve_delta_timestamps(self.cfg.policy, dataset.meta)
         self.train_data = InMemoryWindowDataset(dataset, delta, device=self.device)
         if self.cfg.batch_size > self.train_data.num_frames:  # sampling is with replacement: allowed
@@ -412,6 +417,22 @@ class FastTrainer:
         self.postprocessor.push_to_hub(self.cfg.policy.repo_id)
 
 
+def _check_batch_fits(batch_size: int, dataset, eval_dataset) -> None:
+    """A batch larger than every frame the run reads (both splits) is a mistake, not a sampling choice.
+
+    A batch larger than the training split alone is allowed: sampling is with replacement.
+    """
+    if batch_size < 1:
+        raise ConfigValueError(f"--batch_size must be >= 1, got {batch_size}")
+    total = dataset.num_frames + (eval_dataset.num_frames if eval_dataset is not None else 0)
+    if batch_size > total:
+        raise ConfigValueError(
+            f"--batch_size={batch_size} is larger than the whole dataset ({total} frames"
+            f"{', held-out episodes included' if eval_dataset is not None else ''}): "
+            f"pass --batch_size={total} or less"
+        )
+
+
 def _check_windows_fit(policy: HistcqlConfig, dataset) -> None:
     """A history window longer than every episode would be all padding: refuse it before any update."""
     offsets = [d for d in (policy.observation_delta_indices or [0]) if d is not None]
@@ -459,6 +480,7 @@ def _resume_from_a_complete_checkpoint(argv: list[str]) -> list[str]:
     path = Path(config_path)
     checkpoint = path.parent.parent if path.name == "train_config.json" else path.parent
     chosen = resume_checkpoint(checkpoint)
+    check_resumed_type(parser.parse_arg("policy.type", argv), chosen)  # before the parser meets it
     if chosen == checkpoint:
         return argv
     new_path = f"--config_path={chosen / 'pretrained_model' / 'train_config.json'}"
@@ -482,6 +504,7 @@ def main() -> None:
         CheckpointWriteError,
         ConfigValueError,
         NonFiniteDataError,
+        ResumeMismatchError,
     ) as e:
         sys.exit(f"lerobot-histcql-train: error: {e}")
 
