@@ -31,7 +31,6 @@ first and then computes the critic loss with the updated actor; here all parts u
 
 from __future__ import annotations
 
-import copy
 import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -40,7 +39,7 @@ import torch
 import torch.nn.functional as F  # noqa: N812
 from torch import Tensor, nn
 
-from lerobot_histcql.networks import CriticEnsemble, TanhGaussianActor
+from lerobot_histcql.networks import ActorCritic, TanhGaussianActor
 
 if TYPE_CHECKING:
     from lerobot_histcql.policies.cql.configuration_cql import CQLConfig
@@ -111,35 +110,11 @@ def calibrated(q_curr: Tensor, q_next: Tensor, mc_return: Tensor) -> tuple[Tenso
     return torch.maximum(q_curr, floor), torch.maximum(q_next, floor), {"calql_floor_rate": rate}
 
 
-class CQLAgent(nn.Module):
-    """Actor, critic ensemble (+ soft-updated targets), temperature and CQL weight of one CQL learner.
-
-    `actor_encoder` maps the actor's input to features ([B, F]); `critic_encoder` maps the critics' input to
-    an embedding ([B, Z], or [E, B, Z] with one encoder per critic). Both expose `out_dim`.
-    """
+class CQLAgent(ActorCritic):
+    """`ActorCritic` (actor, critic ensemble, targets) plus the temperature and CQL weight of one CQL learner."""
 
     def __init__(self, cfg: CQLConfig, actor_encoder: nn.Module, critic_encoder: nn.Module, action_dim: int):
-        super().__init__()
-        self.cfg = cfg
-        self.action_dim = action_dim
-        self.actor_encoder = actor_encoder
-        self.actor = TanhGaussianActor(
-            actor_encoder.out_dim,
-            cfg.actor_layer_dims,
-            action_dim,
-            init_std=cfg.actor_init_std,
-            init_last_fc_weight=cfg.actor_init_last_fc_weight,
-            std_limits=tuple(cfg.actor_std_limits),
-            mean_limits=tuple(cfg.actor_mean_limits),
-        )
-        self.critic_encoder = critic_encoder
-        self.critic = CriticEnsemble(
-            cfg.critic_ensemble_n, critic_encoder.out_dim, action_dim, cfg.critic_layer_dims
-        )
-        # Targets start as exact copies and only move by `soft_update_targets` (never by the optimizer).
-        self.critic_target_encoder = copy.deepcopy(critic_encoder).requires_grad_(False)
-        self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
-
+        super().__init__(cfg, actor_encoder, critic_encoder, action_dim)
         self.automatic_entropy_tuning = cfg.automatic_entropy_tuning
         self.target_entropy = -float(action_dim) if cfg.target_entropy is None else float(cfg.target_entropy)
         log_alpha = torch.tensor(math.log(cfg.init_entropy_weight))

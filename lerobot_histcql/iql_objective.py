@@ -36,7 +36,7 @@ import torch
 from torch import Tensor, nn
 
 from lerobot_histcql.cql_objective import CQLBatch, bellman_target, masked_mean
-from lerobot_histcql.networks import CriticEnsemble, StateValue, TanhGaussianActor
+from lerobot_histcql.networks import ActorCritic, StateValue, TanhGaussianActor
 
 if TYPE_CHECKING:
     from lerobot_histcql.policies.iql.configuration_iql import IQLConfig
@@ -53,8 +53,8 @@ def advantage_weights(advantage: Tensor, temperature: float, max_weight: float) 
     return torch.exp(temperature * advantage).clamp(max=max_weight)
 
 
-class IQLAgent(nn.Module):
-    """Actor, critic ensemble (+ soft-updated targets) and state-value function of one IQL learner.
+class IQLAgent(ActorCritic):
+    """`ActorCritic` (actor, critic ensemble, targets) plus the state-value function of one IQL learner.
 
     `actor_encoder` maps the actor's input to features ([B, F]), `critic_encoder` the critics' input to an
     embedding ([B, Z]); the value function reads its own copy of the critic encoder (a separate network,
@@ -64,25 +64,7 @@ class IQLAgent(nn.Module):
     def __init__(
         self, cfg: IQLConfig, actor_encoder: nn.Module, critic_encoder: nn.Module, action_dim: int
     ) -> None:
-        super().__init__()
-        self.cfg = cfg
-        self.action_dim = action_dim
-        self.actor_encoder = actor_encoder
-        self.actor = TanhGaussianActor(
-            actor_encoder.out_dim,
-            cfg.actor_layer_dims,
-            action_dim,
-            init_std=cfg.actor_init_std,
-            init_last_fc_weight=cfg.actor_init_last_fc_weight,
-            std_limits=tuple(cfg.actor_std_limits),
-            mean_limits=tuple(cfg.actor_mean_limits),
-        )
-        self.critic_encoder = critic_encoder
-        self.critic = CriticEnsemble(
-            cfg.critic_ensemble_n, critic_encoder.out_dim, action_dim, cfg.critic_layer_dims
-        )
-        self.critic_target_encoder = copy.deepcopy(critic_encoder).requires_grad_(False)
-        self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
+        super().__init__(cfg, actor_encoder, critic_encoder, action_dim)
         self.value_encoder = copy.deepcopy(critic_encoder)
         self.value = StateValue(critic_encoder.out_dim, cfg.value_layer_dims)
         # Counts optimizer updates on the device (no host sync), for `bc_start_steps`.

@@ -17,8 +17,10 @@ live in [-1, 1] (the pre-processor maps them with MIN_MAX), batch dimension firs
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Sequence
+from typing import Any
 
 import torch
 import torch.nn.functional as F  # noqa: N812
@@ -306,6 +308,37 @@ class TanhGaussianActor(nn.Module):
         """Deterministic action for evaluation: tanh of the mean (robomimic's `low_noise_eval`)."""
         mean, _ = self(obs)
         return torch.tanh(mean)
+
+
+class ActorCritic(nn.Module):
+    """The tanh-Gaussian actor and the critic ensemble with frozen target copies that CQL and IQL share.
+
+    `actor_encoder` maps the actor's input to features ([B, F]); `critic_encoder` maps the critics' input
+    to an embedding ([B, Z], or [E, B, Z] with one encoder per critic). Both expose `out_dim`. `cfg` is a
+    CQL or IQL config (its `actor_*` and `critic_*` fields).
+    """
+
+    def __init__(self, cfg: Any, actor_encoder: nn.Module, critic_encoder: nn.Module, action_dim: int):
+        super().__init__()
+        self.cfg = cfg
+        self.action_dim = action_dim
+        self.actor_encoder = actor_encoder
+        self.actor = TanhGaussianActor(
+            actor_encoder.out_dim,
+            cfg.actor_layer_dims,
+            action_dim,
+            init_std=cfg.actor_init_std,
+            init_last_fc_weight=cfg.actor_init_last_fc_weight,
+            std_limits=tuple(cfg.actor_std_limits),
+            mean_limits=tuple(cfg.actor_mean_limits),
+        )
+        self.critic_encoder = critic_encoder
+        self.critic = CriticEnsemble(
+            cfg.critic_ensemble_n, critic_encoder.out_dim, action_dim, cfg.critic_layer_dims
+        )
+        # Targets start as exact copies and only move by soft updates (never by the optimizer).
+        self.critic_target_encoder = copy.deepcopy(critic_encoder).requires_grad_(False)
+        self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
 
 
 class ActionHead(nn.Module):
