@@ -58,6 +58,10 @@ def main() -> None:
     )
     parser.add_argument("--eval-episodes", type=int, default=50)
     parser.add_argument(
+        "--batch-size", type=int, default=None, help="batch of every policy (default: per type); the trainer "
+        "refuses one larger than the dataset",
+    )  # fmt: skip
+    parser.add_argument(
         "--sequence-length", type=int, default=SEQUENCE,
         help="training window of bc_rnn and cql_rnn; the trainer refuses one longer than every demo",
     )  # fmt: skip
@@ -83,6 +87,8 @@ def main() -> None:
         run_dir = args.out / policy
         if policy != "bc":
             settings = [*settings, f"--policy.sequence_length={args.sequence_length}"]
+        if args.batch_size is not None:
+            settings = [*settings, f"--batch_size={args.batch_size}"]
         run("lerobot-histcql-train", f"--policy.type={policy}", "--policy.device=cpu", *settings,
             "--dataset.repo_id=examples/cued_drawer_machine", f"--dataset.root={root}",
             f"--steps={steps}", f"--save_freq={steps}", f"--log_freq={max(1, steps // 10)}", f"--env_eval_freq={steps}",

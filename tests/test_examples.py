@@ -94,7 +94,7 @@ def test_cued_drawer_memory_runs_all_three_policy_types(tmp_path: Path):
     out_dir = tmp_path / "memory"
     out = example(
         "cued_drawer_memory.py", "--out", out_dir, "--num-demos", "2", "--steps", "2", "--eval-episodes", "1",
-        "--sequence-length", "8",  # two demos are shorter than the default window
+        "--sequence-length", "8", "--batch-size", "16",  # two demos: 40 frames of 20-frame episodes
         cwd=tmp_path,
     )  # fmt: skip
     results = json.loads((out_dir / "results.json").read_text())
