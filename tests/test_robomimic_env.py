@@ -232,6 +232,7 @@ def test_train_and_lerobot_eval_on_converted_demos(recorded, tmp_path):
             "--policy.type=bc",
             "--policy.actor_layer_dims=[32,32]",
             "--policy.device=cpu",
+            "--batch_size=16",  # the recorded demos hold fewer frames than the default batch
             f"--output_dir={out}",
             "--steps=10",
             "--log_freq=5",
