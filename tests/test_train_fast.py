@@ -35,7 +35,7 @@ def machine_dataset(tmp_path_factory) -> Path:
             "--demonstrator",
             "machine",
             "--num-demos",
-            "4",
+            "16",  # about 300 frames: more than the default batch of 256, which the trainer requires
             "--out",
             str(demos),
             "--no-progress",
