@@ -8,6 +8,7 @@ os.environ.setdefault("HF_HUB_OFFLINE", "1")
 sys.path.insert(0, str(Path(__file__).parent))
 
 from hdf5_fixtures import write_robomimic_hdf5, write_teleop_hdf5  # noqa: E402
+from helpers import CONVERTED_TELEOP_REPO, console_script, run_cli  # noqa: E402
 
 
 @pytest.fixture
@@ -18,3 +19,17 @@ def robomimic_file(tmp_path: Path) -> Path:
 @pytest.fixture
 def teleop_file(tmp_path: Path) -> Path:
     return write_teleop_hdf5(tmp_path / "open_drawer_demos.hdf5")
+
+
+@pytest.fixture(scope="session")
+def converted(tmp_path_factory) -> Path:
+    """The teleop fixture file (its last demo truncated) converted by `lerobot-histcql-convert`, read-only."""
+    work = tmp_path_factory.mktemp("converted_teleop")
+    demos = write_teleop_hdf5(work / "open_drawer_demos.hdf5")
+    root = work / "dataset"
+    run_cli(
+        [console_script("lerobot-histcql-convert"), "teleop", str(demos), "--repo-id", CONVERTED_TELEOP_REPO,
+         "--root", str(root)],
+        work,
+    )  # fmt: skip
+    return root

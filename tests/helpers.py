@@ -5,6 +5,9 @@ import subprocess
 import sys
 from pathlib import Path
 
+# The repo id of the `converted` fixture (conftest.py): the teleop fixture file through the converter.
+CONVERTED_TELEOP_REPO = "test/open_drawer"
+
 
 def console_script(name: str) -> str:
     """Path of an installed console script of this environment (tests may run without .venv/bin on PATH)."""
@@ -39,3 +42,23 @@ def skip_without_robosuite() -> None:
 
     if importlib.util.find_spec("robosuite") is None:
         pytest.skip("the robomimic extra is not installed", allow_module_level=True)
+
+
+def parse_train_config(argv: list[str]):
+    """`argv` read by LeRobot's own train parser (`--config_path` included) into a `TrainPipelineConfig`."""
+    from lerobot.configs import parser
+    from lerobot.configs.train import TrainPipelineConfig
+
+    parsed = {}
+
+    @parser.wrap()
+    def main(cfg: TrainPipelineConfig):
+        parsed["cfg"] = cfg
+
+    old = sys.argv
+    sys.argv = ["train", *argv]
+    try:
+        main()
+    finally:
+        sys.argv = old
+    return parsed["cfg"]

@@ -11,13 +11,12 @@ from pathlib import Path
 
 import draccus
 import pytest
-from hdf5_fixtures import write_teleop_hdf5
+from helpers import CONVERTED_TELEOP_REPO as REPO
 from helpers import run_cli
 
 from lerobot_histcql.policies import CQL_FAMILY, IQL_FAMILY
 
 BIN = Path(sys.executable).parent
-REPO = "test/open_drawer_iql"
 NEW_TYPES = sorted(IQL_FAMILY + tuple(t for t in CQL_FAMILY if t.startswith("calql")))
 TINY = ["--policy.actor_layer_dims=[16]", "--policy.critic_layer_dims=[16]"]
 TINY_EXTRA = {"iql": ["--policy.value_layer_dims=[16]"], "calql": ["--policy.num_random_actions=3"]}
@@ -39,18 +38,6 @@ def own_metric(policy_type: str) -> str:
 
 def test_new_types_are_the_six_of_issue_32():
     assert NEW_TYPES == ["calql", "calql_ext", "calql_rnn", "iql", "iql_ext", "iql_rnn"]
-
-
-@pytest.fixture(scope="module")
-def converted(tmp_path_factory) -> Path:
-    work = tmp_path_factory.mktemp("iql_e2e")
-    demos = write_teleop_hdf5(work / "open_drawer_demos.hdf5")
-    root = work / "dataset"
-    run_cli(
-        [str(BIN / "lerobot-histcql-convert"), "teleop", str(demos), "--repo-id", REPO, "--root", str(root)],
-        work,
-    )
-    return root
 
 
 @pytest.mark.slow

@@ -6,27 +6,10 @@ import sys
 
 import pytest
 import yaml
-from lerobot.configs import parser
-from lerobot.configs.train import TrainPipelineConfig
+from helpers import parse_train_config
 
 import lerobot_histcql.policies  # noqa: F401
 from lerobot_histcql.presets import available_presets, preset_path
-
-
-def _parse(argv: list[str]) -> TrainPipelineConfig:
-    parsed = {}
-
-    @parser.wrap()
-    def main(cfg: TrainPipelineConfig):
-        parsed["cfg"] = cfg
-
-    old = sys.argv
-    sys.argv = ["train", *argv]
-    try:
-        main()
-    finally:
-        sys.argv = old
-    return parsed["cfg"]
 
 
 def test_thesis_and_cpu_presets_are_shipped():
@@ -40,7 +23,9 @@ def test_thesis_and_cpu_presets_are_shipped():
 def test_preset_values_reach_the_config(name, policy_type):
     path = preset_path(name)
     values = yaml.safe_load(path.read_text())
-    cfg = _parse([f"--config_path={path}", f"--policy.type={policy_type}", "--dataset.repo_id=a/b"])
+    cfg = parse_train_config(
+        [f"--config_path={path}", f"--policy.type={policy_type}", "--dataset.repo_id=a/b"]
+    )
     assert cfg.policy.type == policy_type
     for key, want in values["policy"].items():
         got = getattr(cfg.policy, key)
@@ -51,7 +36,9 @@ def test_preset_values_reach_the_config(name, policy_type):
         values["env_eval_freq"],
     )
     # The command line overrides a preset's value.
-    cfg = _parse([f"--config_path={path}", "--policy.type=cql", "--dataset.repo_id=a/b", "--batch_size=7"])
+    cfg = parse_train_config(
+        [f"--config_path={path}", "--policy.type=cql", "--dataset.repo_id=a/b", "--batch_size=7"]
+    )
     assert cfg.batch_size == 7
 
 

@@ -1,34 +1,15 @@
 """One name per preset: the study's `cpu` trains the CQL family with the `cql_cpu_warm_start` file."""
 # No `from __future__ import annotations`: `parser.wrap` reads the real type of its argument.
 
-import sys
-
 import pytest
 import yaml
-from lerobot.configs import parser
-from lerobot.configs.train import TrainPipelineConfig
+from helpers import parse_train_config
 
 import lerobot_histcql.policies  # noqa: F401
 from lerobot_histcql.policies import CQL_FAMILY
 from lerobot_histcql.presets import preset_path
 from lerobot_histcql.study.flags import as_flags
 from lerobot_histcql.study.presets import packaged_presets, preset_overrides
-
-
-def _parse(argv: list[str]) -> TrainPipelineConfig:
-    parsed = {}
-
-    @parser.wrap()
-    def main(cfg: TrainPipelineConfig):
-        parsed["cfg"] = cfg
-
-    old = sys.argv
-    sys.argv = ["train", *argv]
-    try:
-        main()
-    finally:
-        sys.argv = old
-    return parsed["cfg"]
 
 
 def test_the_warm_start_preset_is_cql_cpu_with_a_warm_start():
@@ -44,7 +25,10 @@ def test_the_cpu_study_preset_is_the_training_preset(policy_type):
     path = preset_path("cql_cpu_warm_start")
     flags = as_flags(preset_overrides("cpu", policy_type, packaged_presets()))
     base = [f"--policy.type={policy_type}", "--dataset.repo_id=a/b"]
-    from_file, from_flags = _parse([f"--config_path={path}", *base]), _parse(base + flags)
+    from_file, from_flags = (
+        parse_train_config([f"--config_path={path}", *base]),
+        parse_train_config(base + flags),
+    )
     assert from_file.policy.bc_start_steps == 2000
     assert from_flags.policy == from_file.policy and from_flags.batch_size == from_file.batch_size == 128
     # the warm start follows the other flags, as the `cpu` runs in the committed store were named

@@ -11,11 +11,10 @@ from pathlib import Path
 
 import pytest
 import torch
-from hdf5_fixtures import write_teleop_hdf5
+from helpers import CONVERTED_TELEOP_REPO as REPO
 from helpers import run_cli
 
 BIN = Path(sys.executable).parent
-REPO = "test/open_drawer"
 TYPES = ["bc", "bc_rnn", "cql", "cql_ext", "cql_rnn"]
 TINY = {
     "bc": ["--policy.actor_layer_dims=[16,16]", "--policy.head=gmm", "--policy.gmm_num_modes=2"],
@@ -33,18 +32,6 @@ TINY = {
         "--policy.critic_rnn_num_layers=1",
     ],
 }
-
-
-@pytest.fixture(scope="module")
-def converted(tmp_path_factory) -> Path:
-    work = tmp_path_factory.mktemp("e2e")
-    demos = write_teleop_hdf5(work / "open_drawer_demos.hdf5")
-    root = work / "dataset"
-    run_cli(
-        [str(BIN / "lerobot-histcql-convert"), "teleop", str(demos), "--repo-id", REPO, "--root", str(root)],
-        work,
-    )
-    return root
 
 
 def _train(policy_type: str, root: Path, out: Path, steps: int, save_freq: int, extra=()) -> str:
