@@ -1,5 +1,11 @@
 """CQL updates per second in the thesis setting: our `cql` policy vs robomimic 0.3.0 vs d3rlpy 2.8.1.
 
+`--algo iql` and `--algo calql` time our `iql` and `calql` in the same settings against d3rlpy's
+`IQL` and `CalQL` (and robomimic's `iql`; robomimic has no Cal-QL), each library with its own
+defaults for what the setting leaves open (IQL: expectile 0.7, temperature 3.0 ours and d3rlpy's,
+robomimic's beta 1.0; Cal-QL: CQL's sample counts, each library's Monte-Carlo floor: ours looks the
+return up by frame index, d3rlpy computes it from every transition's rewards-to-go in each update).
+
 Setting (issue 4): observation 30-D, action 11-D, batch 256, actor and critics (256, 512, 256), two
 critics, 10 uniform + 10 current-policy + 10 next-policy samples in the log-sum-exp, one backup sample.
 One update = our policy's `forward` + backward + Adam step + `update()` (what `lerobot-train` runs),
@@ -20,6 +26,7 @@ float32 matmul rate of this machine, and the CPU use of every other process duri
     .venv/bin/python benchmarks/bench_cql.py --device cuda --updates 200           # on a GPU
     .venv/bin/python benchmarks/bench_cql.py --setting small --updates 30 --others /tmp/bench-venv/bin/python
                                             # (128, 128) nets, batch 128: the CPU preset's critic size
+    .venv/bin/python benchmarks/bench_cql.py --algo iql --others /tmp/bench-venv/bin/python
 
 robomimic and d3rlpy live in their own venv, never in .venv (d3rlpy pins gymnasium 1.0). That venv
 reads torch from .venv through a .pth file and gets the two libraries without their dependency pins:
@@ -48,17 +55,29 @@ from _common import timed_block  # noqa: E402
 OBS, ACT, BATCH, HIDDEN, N, ENSEMBLE = 30, 11, 256, (256, 512, 256), 10, 2
 # --setting: the thesis' networks (the default), or the small CPU setting of issue 11's update-rate goal
 # ((128, 128) actor and critics, batch 128; >= 3x d3rlpy), where per-operation overhead dominates.
-SETTINGS = {"thesis": (256, (256, 512, 256)), "small": (128, (128, 128))}
+# `image`: one 84x84 RGB camera (and, ours only, a 2-D state: our policies need one low-dim input) through
+# our `small` trunk (5x5/2, 3x3/2, 3x3/1 convolutions of 32 channels; keypoints, 64 features) and d3rlpy's
+# `PixelEncoderFactory` with the same three convolutions (unpadded) and 64 features; no random crop in
+# either; (256, 256) heads on our features (d3rlpy's heads are linear on its encoder's output).
+SETTINGS = {"thesis": (256, (256, 512, 256)), "small": (128, (128, 128)), "image": (64, (256, 256))}
+IMAGE, IMAGE_STATE = (3, 84, 84), 2
+ALGOS = ("cql", "calql", "iql")
+ALGO, CAMERA = "cql", False
 
 
-def use_setting(name: str) -> None:
-    """Set the batch size and hidden layers every function below reads."""
-    global BATCH, HIDDEN
+def use_setting(name: str, algo: str = "cql") -> None:
+    """Set the batch size, hidden layers, inputs and algorithm every function below reads."""
+    global BATCH, HIDDEN, ALGO, CAMERA
     BATCH, HIDDEN = SETTINGS[name]
+    ALGO, CAMERA = algo, name == "image"
 
 
 # Whether each implementation, as its users run it, keeps freed CPU memory (see lerobot_histcql.cpu_memory).
 MALLOC_AS_SHIPPED = {"ours": "retain", "robomimic": "default", "d3rlpy": "default"}
+SHIPPED = {(impl, algo) for impl in ("ours", "d3rlpy") for algo in ALGOS} | {
+    ("robomimic", "cql"),
+    ("robomimic", "iql"),
+}
 
 
 # ---- measurement helpers ---------------------------------------------------------------------------
@@ -69,11 +88,20 @@ def mlp_flops(rows: int, dims: list[int], passes: float) -> float:
     return sum(2.0 * rows * a * b for a, b in zip(dims[:-1], dims[1:], strict=True)) * passes
 
 
-def cql_update_flops() -> float:
-    """Matmul FLOPs of one CQL update at the minimal count (what any implementation must compute)."""
+def update_flops() -> float:
+    """Matmul FLOPs of one update of `ALGO` at the minimal count (what any implementation must compute);
+    0 for the image setting (not counted)."""
+    if CAMERA:
+        return 0.0
     actor = [OBS, *HIDDEN, 2 * ACT]
     critic = [OBS + ACT, *HIDDEN, 1]
     f = mlp_flops(BATCH, actor, 3)  # actor at s: forward and backward
+    if ALGO == "iql":
+        value = [OBS, *HIDDEN, 1]
+        f += ENSEMBLE * mlp_flops(BATCH, critic, 3)  # critics on the data action
+        f += ENSEMBLE * mlp_flops(BATCH, critic, 1)  # target critics on the data action (V's target, A)
+        f += mlp_flops(BATCH, value, 3) + mlp_flops(BATCH, value, 1)  # V at s (trained), V at s' (backup)
+        return f
     f += mlp_flops(BATCH, actor, 1)  # actor at s': samples only
     f += ENSEMBLE * mlp_flops(BATCH * (1 + 3 * N), critic, 3)  # critics on data + 3N CQL actions
     f += ENSEMBLE * mlp_flops(BATCH, critic, 1)  # target critics on the backup action
@@ -104,30 +132,50 @@ def make_ours(device: str, compile_: bool = False, retain_cpu_memory: bool = Tru
     from lerobot.configs import FeatureType, PolicyFeature
     from lerobot.optim import AdamConfig
 
+    from lerobot_histcql.policies.calql.configuration_calql import CalQLConfig
+    from lerobot_histcql.policies.calql.modeling_calql import CalQLPolicy
     from lerobot_histcql.policies.cql.configuration_cql import CQLConfig
     from lerobot_histcql.policies.cql.modeling_cql import CQLPolicy
+    from lerobot_histcql.policies.iql.configuration_iql import IQLConfig
+    from lerobot_histcql.policies.iql.modeling_iql import IQLPolicy
 
-    cfg = CQLConfig(
+    config_class, policy_class = {
+        "cql": (CQLConfig, CQLPolicy),
+        "calql": (CalQLConfig, CalQLPolicy),
+        "iql": (IQLConfig, IQLPolicy),
+    }[ALGO]
+    sizes = {"value_layer_dims": HIDDEN} if ALGO == "iql" else {"num_random_actions": N}
+    state_dim = IMAGE_STATE if CAMERA else OBS
+    features = {"observation.state": PolicyFeature(FeatureType.STATE, (state_dim,))}
+    if CAMERA:
+        features["observation.images.front"] = PolicyFeature(FeatureType.VISUAL, IMAGE)
+        sizes["vision_crop_fraction"] = 1.0
+    cfg = config_class(
         device=device,
-        input_features={"observation.state": PolicyFeature(FeatureType.STATE, (OBS,))},
+        input_features=features,
         output_features={"action": PolicyFeature(FeatureType.ACTION, (ACT,))},
         actor_layer_dims=HIDDEN,
         critic_layer_dims=HIDDEN,
-        num_random_actions=N,
         retain_cpu_memory=retain_cpu_memory,
+        **sizes,
     )
-    policy = CQLPolicy(cfg).to(device)
+    policy = policy_class(cfg).to(device)
     policy.metrics_as_floats = False
     preset = policy.config.get_optimizer_preset()
     opt = (preset if fused_adam else AdamConfig(**asdict(preset))).build(policy.get_optim_params())
     g = torch.Generator(device=device).manual_seed(0)
     batch = {
-        "observation.state": torch.randn(BATCH, 2, OBS, device=device, generator=g),
+        "observation.state": torch.randn(BATCH, 2, state_dim, device=device, generator=g),
         "observation.state_is_pad": torch.zeros(BATCH, 2, dtype=torch.bool, device=device),
         "action": torch.rand(BATCH, ACT, device=device, generator=g) * 2 - 1,
         "next.reward": -torch.ones(BATCH, device=device),
         "next.done": torch.zeros(BATCH, dtype=torch.bool, device=device),
     }
+    if CAMERA:  # s and s' frames, float in [0, 1] as LeRobot's loader gives them
+        batch["observation.images.front"] = torch.rand(BATCH, 2, *IMAGE, device=device, generator=g)
+    if ALGO == "calql":  # the Monte-Carlo floor of each frame, looked up by its dataset index
+        policy.mc_returns = -10.0 * torch.rand(BATCH, device=device, generator=g)
+        batch["index"] = torch.arange(BATCH, device=device)
 
     def step():
         loss, _ = policy.forward(batch)
@@ -153,13 +201,14 @@ def make_robomimic(device: str):
     from robomimic.algo import algo_factory
     from robomimic.config import config_factory
 
-    config = config_factory("cql")
+    config = config_factory(ALGO)
     with config.values_unlocked():
         config.observation.modalities.obs.low_dim = ["obs"]
         config.algo.actor.layer_dims = HIDDEN
-        config.algo.critic.layer_dims = HIDDEN
-        config.algo.critic.num_random_actions = N
-        config.algo.critic.num_action_samples = 1
+        config.algo.critic.layer_dims = HIDDEN  # robomimic's IQL builds V with the critics' sizes
+        if ALGO == "cql":
+            config.algo.critic.num_random_actions = N
+            config.algo.critic.num_action_samples = 1
     obs_utils.initialize_obs_utils_with_config(config)
     algo = algo_factory(
         config.algo_name, config, obs_key_shapes={"obs": [OBS]}, ac_dim=ACT, device=torch.device(device)
@@ -184,27 +233,41 @@ def make_d3rlpy(device: str):
     import d3rlpy
     import numpy as np
     import torch
-    from d3rlpy.models.encoders import VectorEncoderFactory
+    from d3rlpy.models.encoders import PixelEncoderFactory, VectorEncoderFactory
 
     rng = np.random.default_rng(0)
-    enc = VectorEncoderFactory(hidden_units=list(HIDDEN))
-    cql = d3rlpy.algos.CQLConfig(
-        batch_size=BATCH,
-        actor_encoder_factory=enc,
-        critic_encoder_factory=enc,
-        n_action_samples=N,
-        n_critics=ENSEMBLE,
-    ).create(device=device if device != "cpu" else False)
-    cql.create_impl((OBS,), ACT)
+    if CAMERA:
+        enc = PixelEncoderFactory(filters=[[32, 5, 2], [32, 3, 2], [32, 3, 1]], feature_size=64)
+        obs_shape = IMAGE
+
+        def observation():  # uint8 pixels as float32 (d3rlpy's batch dtype), scaled by 1/255 in the update
+            return rng.integers(0, 256, size=IMAGE).astype(np.float32)
+    else:
+        enc = VectorEncoderFactory(hidden_units=list(HIDDEN))
+        obs_shape = (OBS,)
+
+        def observation():
+            return rng.normal(size=OBS).astype(np.float32)
+
+    if ALGO == "iql":
+        config = d3rlpy.algos.IQLConfig(value_encoder_factory=enc)
+    else:
+        config = (d3rlpy.algos.CQLConfig if ALGO == "cql" else d3rlpy.algos.CalQLConfig)(n_action_samples=N)
+    config.batch_size, config.n_critics = BATCH, ENSEMBLE
+    config.actor_encoder_factory = config.critic_encoder_factory = enc
+    if CAMERA:
+        config.observation_scaler = d3rlpy.preprocessing.PixelObservationScaler()
+    algo = config.create(device=device if device != "cpu" else False)
+    algo.create_impl(obs_shape, ACT)
     from d3rlpy.dataset import TransitionMiniBatch
     from d3rlpy.dataset.transition_pickers import Transition
 
     transitions = [
         Transition(
-            observation=rng.normal(size=OBS).astype(np.float32),
+            observation=observation(),
             action=rng.uniform(-1, 1, size=ACT).astype(np.float32),
             reward=np.array([-1.0], dtype=np.float32),
-            next_observation=rng.normal(size=OBS).astype(np.float32),
+            next_observation=observation(),
             next_action=rng.uniform(-1, 1, size=ACT).astype(np.float32),
             terminal=0.0,
             interval=1,
@@ -215,7 +278,7 @@ def make_d3rlpy(device: str):
     mb = TransitionMiniBatch.from_transitions(transitions)
 
     def step():
-        cql.update(mb)
+        algo.update(mb)
 
     del torch
     return step, lambda: None
@@ -276,6 +339,7 @@ def main() -> None:
     )
     p.add_argument("--device", default="cpu")
     p.add_argument("--setting", choices=sorted(SETTINGS), default="thesis", help="batch and network sizes")
+    p.add_argument("--algo", choices=ALGOS, default="cql", help="the algorithm every implementation runs")
     p.add_argument("--max-other-cpu", type=float, default=10.0, help="drop blocks with more other load (%%)")
     p.add_argument("--compile", action="store_true", help="also torch.compile our update step")
     p.add_argument("--others", default=None, help="python of a venv with robomimic 0.3.0 and d3rlpy 2.8.1")
@@ -287,7 +351,7 @@ def main() -> None:
         help="also time robomimic and d3rlpy with our CPU memory retention (lerobot_histcql.cpu_memory)",
     )
     args = p.parse_args()
-    use_setting(args.setting)
+    use_setting(args.setting, args.algo)
     if args.worker is not None:
         malloc = args.malloc or MALLOC_AS_SHIPPED[args.worker]
         worker(args.worker, args.device, args.compile, malloc, fused_adam=not args.plain_adam)
@@ -295,7 +359,7 @@ def main() -> None:
 
     # The driver's own matmul probe must not leave OpenMP threads spinning into a worker's block.
     os.environ["OMP_WAIT_POLICY"] = "PASSIVE"
-    flops = cql_update_flops()
+    flops = update_flops()
     jobs = [(sys.executable, "ours", [])]
     if args.device == "cpu":  # how much of our speed is the memory retention
         jobs.append((sys.executable, "ours", ["--malloc", "default"]))
@@ -303,9 +367,15 @@ def main() -> None:
     if args.compile:
         jobs.append((sys.executable, "ours", ["--compile"]))
     if args.others:
-        jobs += [(args.others, "robomimic", []), (args.others, "d3rlpy", [])]
+        # robomimic's image CQL would be its ResNet-18 VisualCore, not the trunk both others run here
+        others = [
+            i
+            for i in ("robomimic", "d3rlpy")
+            if (i, args.algo) in SHIPPED and not (CAMERA and i == "robomimic")
+        ]
+        jobs += [(args.others, impl, []) for impl in others]
         if args.retained_others:
-            jobs += [(args.others, impl, ["--malloc", "retain"]) for impl in ("robomimic", "d3rlpy")]
+            jobs += [(args.others, impl, ["--malloc", "retain"]) for impl in others]
     here = Path(__file__).resolve()
     # One persistent process per implementation, each waiting on its stdin while another runs. Blocks
     # are interleaved round by round, so a drift in this shared machine's speed (it changes by 2x
@@ -313,7 +383,8 @@ def main() -> None:
     workers = []
     for python, impl, extra in jobs:
         proc = subprocess.Popen(
-            [python, str(here), "--worker", impl, "--device", args.device, "--setting", args.setting, *extra],
+            [python, str(here), "--worker", impl, "--device", args.device, "--setting", args.setting]
+            + ["--algo", args.algo, *extra],
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
             stderr=subprocess.DEVNULL,
@@ -350,9 +421,11 @@ def main() -> None:
 
     rate = statistics.median(rates)
     print(
-        f"\none CQL update at the minimal count: {flops / 1e9:.1f} GFLOP; float32 matmul here: "
+        f"\none {args.algo} update at the minimal count: {flops / 1e9:.1f} GFLOP; float32 matmul here: "
         f"{rate:.1f} GFLOP/s (median; range {min(rates):.0f}-{max(rates):.0f}) -> floor "
         f"{rate * 1e9 / flops:.2f} updates/s"
+        if flops
+        else f"\nfloat32 matmul here: {rate:.1f} GFLOP/s (no FLOP count for the convolutions of --setting image)"
     )
     # Blocks during which other processes used more than `--max-other-cpu` percent of a core are left out.
     clean = {n: [r for r in rs if r["other_cpu_pct"] <= args.max_other_cpu] for n, rs in runs.items()}
@@ -364,7 +437,8 @@ def main() -> None:
             continue
         med[name] = statistics.median(r["updates_per_s"] for r in rs)
         g = med[name] * flops / 1e9
-        print(f"{name:<30}{med[name]:>10.2f}{g:>9.1f}{g / rate:>10.0%}{len(rs):>9d} of {len(runs[name])}")
+        gflops = f"{g:>9.1f}{g / rate:>10.0%}" if flops else f"{'-':>9}{'-':>10}"
+        print(f"{name:<30}{med[name]:>10.2f}{gflops}{len(rs):>9d} of {len(runs[name])}")
     # Diagnostics first, the comparisons the goal names last.
     others = (
         "ours (default malloc)",

@@ -1,4 +1,5 @@
-"""Peer row of the study: d3rlpy 2.8.1's CQL on one of our converted LeRobotDatasets, our settings, our protocol.
+"""Peer row of the study: d3rlpy 2.8.1's CQL, Cal-QL or IQL on one of our converted LeRobotDatasets, our
+settings, our protocol.
 
 It answers whether our CQL learns at least as well as an established implementation given the same data,
 the same hyperparameters and the same evaluation: the policy settings and batch size of one of our
@@ -56,6 +57,28 @@ warm start, 20,000 updates, the preset's `steps` and this script's default):
         --seed 0 --out benchmarks/results/peer_d3rlpy/peer_d3rlpy_OpenDrawer_human_seed0.json \\
         --compare DIR/runs/<OpenDrawer ... __cql__seed0-...>/result.json
 
+`--spec SPEC --method NAME` takes the settings of one method of a study spec instead of a preset (the
+method's preset, then its overrides, over its policy type's defaults), and its policy type picks d3rlpy's
+algorithm: `cql` -> `CQL`, `calql` -> `CalQL`, `iql` -> `IQL` (d3rlpy has no history variants). Cal-QL maps
+as CQL does; both floor the values of the policy's actions at the data's discounted return from s (d3rlpy
+computes it in every update from each transition's rewards to go, ours once per dataset). IQL maps as:
+
+    ours (`configuration_iql.py`)             d3rlpy 2.8.1's `IQLConfig`
+    actor / critic / value_layer_dims, ReLU   actor / critic / value_encoder_factory, VectorEncoderFactory
+    actor_lr, critic_lr = value_lr            actor_learning_rate, critic_learning_rate (one optimizer for
+                                              the critics and V; a value_lr of its own is refused)
+    expectile, temperature, max_weight        expectile, weight_temp, max_weight
+    critic_ensemble_n, discount, target_tau   n_critics, gamma, tau
+    observation and action scaling            as for CQL
+
+and differs in its actor: d3rlpy's is a Gaussian centred on tanh(mu), its log std a state-independent
+parameter clamped to [-5, 2], the data action's log-likelihood that Gaussian's (no tanh Jacobian); ours
+is the tanh Gaussian shared with CQL (the log-likelihood through the tanh). Both act with tanh(mu).
+
+    lerobot-histcql-study run iql_calql_human --out DIR --set "methods=[...]"   # our side
+    OMP_NUM_THREADS=1 /tmp/bench-venv/bin/python benchmarks/peer_d3rlpy.py --spec iql_calql_human \\
+        --method IQL --dataset DIR/datasets/OpenDoor_human200_demoseed0__obs-<hash> --seed S --out <json>
+
 The JSON follows the study's result.json where they overlap (`evaluations`, `max_success`,
 `final_periodic_success`, `last_eval`, `seeds`), plus the settings, versions, wall time and updates/s.
 """
@@ -85,14 +108,21 @@ from torch import Tensor, nn  # noqa: E402
 PROG = Path(__file__).name
 DEFAULT_PRESET = "cql_cpu"
 EVAL_BATCH_SIZE = 10  # the study's `evaluation.batch_size`: episodes rolled out side by side
-# Our settings that decide the peer's configuration (mapped in `make_cql`, refused in `check_mappable`).
-OUR_KEYS = (
+# Our settings that decide the peer's configuration (mapped in `make_peer`, refused in `check_mappable`).
+CQL_KEYS = (
     "actor_layer_dims", "critic_layer_dims", "critic_ensemble_n", "actor_lr", "critic_lr", "entropy_lr",
     "cql_weight_lr", "discount", "target_tau", "automatic_entropy_tuning", "target_entropy",
     "init_entropy_weight", "bc_start_steps", "num_action_samples", "backup_action", "num_random_actions",
     "deterministic_backup", "min_q_weight", "target_q_gap", "cql_weight", "use_huber", "reward_source",
     "normalization_std_eps", "action_bounds", "grad_clip_norm", "batch_size",
 )  # fmt: skip
+IQL_KEYS = (
+    "actor_layer_dims", "critic_layer_dims", "value_layer_dims", "critic_ensemble_n", "actor_lr", "critic_lr",
+    "value_lr", "discount", "target_tau", "expectile", "temperature", "max_weight", "bc_start_steps",
+    "reward_source", "normalization_std_eps", "action_bounds", "grad_clip_norm", "batch_size",
+)  # fmt: skip
+# Our policy type -> d3rlpy's algorithm of the same objective.
+PEER_ALGOS = {"cql": "CQLConfig", "calql": "CalQLConfig", "iql": "IQLConfig"}
 
 
 def fail(message: str) -> NoReturn:
@@ -113,35 +143,74 @@ def read_preset(preset: str) -> dict[str, Any]:
         fail(str(e))
 
 
-def our_settings(preset: str, data: dict[str, Any]) -> dict[str, Any]:
-    """The `cql` config's defaults with the preset's policy settings and batch size over them."""
-    from lerobot_histcql.policies.cql.configuration_cql import CQLConfig
+def our_settings(policy_type: str, policy: dict[str, Any], batch_size: Any, source: str) -> dict[str, Any]:
+    """The `policy_type` config's defaults with `policy` (field -> value) and the batch size over them."""
+    from lerobot.configs import PreTrainedConfig
 
+    import lerobot_histcql.policies  # noqa: F401  (registers the policy types)
+
+    config_class = PreTrainedConfig.get_choice_class(policy_type)
     defaults = {
-        f.name: f.default for f in dataclasses.fields(CQLConfig) if f.default is not dataclasses.MISSING
+        f.name: f.default for f in dataclasses.fields(config_class) if f.default is not dataclasses.MISSING
     }
-    unknown = set(data.get("policy") or {}) - set(defaults)
+    unknown = set(policy) - set(defaults)
     if unknown:
-        fail(f"preset {preset}: policy keys {sorted(unknown)} are not `cql` config fields")
-    if "batch_size" not in data:
-        fail(f"preset {preset}: no batch_size")
-    return defaults | (data.get("policy") or {}) | {"batch_size": int(data["batch_size"])}
+        fail(f"{source}: policy keys {sorted(unknown)} are not `{policy_type}` config fields")
+    if batch_size is None:
+        fail(f"{source}: no batch_size")
+    return defaults | policy | {"batch_size": int(batch_size)}
 
 
-def check_mappable(ours: dict[str, Any], preset: str) -> None:
-    """Refuse settings d3rlpy's CQL cannot express (the peer would then not train the same method)."""
+def preset_settings(preset: str, data: dict[str, Any]) -> dict[str, Any]:
+    """The `cql` config's defaults with the preset's policy settings and batch size over them."""
+    return our_settings("cql", data.get("policy") or {}, data.get("batch_size"), f"preset {preset}")
+
+
+def method_settings(spec: str, method_name: str) -> tuple[str, dict[str, Any], int | None]:
+    """Policy type, settings and steps of one method of a study spec, as the study passes them to
+    `lerobot-histcql-train`: the method's preset, then its overrides."""
+    from lerobot_histcql.study.cli import resolve_spec
+    from lerobot_histcql.study.presets import preset_overrides
+    from lerobot_histcql.study.spec import SpecError, load_study
+
+    try:
+        study = load_study(resolve_spec(spec))
+    except SpecError as e:
+        fail(str(e))
+    method = next((m for m in study.methods if m.name == method_name), None)
+    if method is None:
+        fail(f"--spec {spec}: no method {method_name!r}; its methods: {[m.name for m in study.methods]}")
+    if method.policy not in PEER_ALGOS:
+        fail(f"--method {method_name}: policy {method.policy!r}; d3rlpy has only {sorted(PEER_ALGOS)}")
+    flags = preset_overrides(method.preset, method.policy, study.presets) | dict(method.overrides)
+    policy = {k.removeprefix("policy."): v for k, v in flags.items() if k.startswith("policy.")}
+    other = sorted(k for k in flags if not k.startswith("policy.") and k != "batch_size")
+    if other:
+        fail(f"--method {method_name}: flags {other} have no d3rlpy counterpart here")
+    source = f"{spec} method {method_name!r}"
+    return method.policy, our_settings(method.policy, policy, flags.get("batch_size"), source), study.steps
+
+
+def check_mappable(ours: dict[str, Any], algo: str, source: str) -> None:
+    """Refuse settings d3rlpy's algorithm cannot express (the peer would then not train the same method)."""
     unsupported = {
-        "target_entropy": ours["target_entropy"] is not None,  # d3rlpy fixes it at -|A|
         "bc_start_steps": ours["bc_start_steps"] > 0,
-        "num_action_samples": ours["num_action_samples"] != 1,  # d3rlpy's max backup reuses the N of the lse
-        "use_huber": bool(ours["use_huber"]),
         "grad_clip_norm": bool(ours["grad_clip_norm"]),
         "reward_source": ours["reward_source"] != "dataset",
     }
+    if algo == "iql":
+        unsupported["value_lr"] = ours["value_lr"] != ours["critic_lr"]  # d3rlpy: one optimizer for Q and V
+    else:
+        unsupported |= {
+            "target_entropy": ours["target_entropy"] is not None,  # d3rlpy fixes it at -|A|
+            "num_action_samples": ours["num_action_samples"] != 1,  # d3rlpy's max backup reuses the lse's N
+            "use_huber": bool(ours["use_huber"]),
+        }
     bad = [k for k, v in unsupported.items() if v]
     if bad:
         fail(
-            f"preset {preset}: d3rlpy's CQL has no equivalent of {', '.join(f'{k}={ours[k]!r}' for k in bad)}"
+            f"{source}: d3rlpy's {PEER_ALGOS[algo].removesuffix('Config')} has no equivalent of "
+            + ", ".join(f"{k}={ours[k]!r}" for k in bad)
         )
 
 
@@ -274,23 +343,46 @@ def grasp_env_config(data: Transitions, task: str):
     return env_cfg
 
 
-# ---- d3rlpy's CQL ----------------------------------------------------------------------------------
+# ---- d3rlpy's algorithm ----------------------------------------------------------------------------
 
 
-def make_cql(ours: dict[str, Any], data: Transitions, device: str):
-    """d3rlpy's CQL with our settings (the table in the module docstring)."""
+def make_peer(algo: str, ours: dict[str, Any], data: Transitions, device: str):
+    """d3rlpy's CQL, CalQL or IQL with our settings (the tables in the module docstring)."""
     import d3rlpy
     from d3rlpy.models.encoders import VectorEncoderFactory
     from d3rlpy.models.q_functions import MeanQFunctionFactory
     from d3rlpy.preprocessing import MinMaxActionScaler, StandardObservationScaler
 
-    lagrange = ours["target_q_gap"] is not None and ours["target_q_gap"] >= 0
     bounds = ours["action_bounds"]
     a_dim = data.actions.shape[1]
     # Our MIN_MAX maps action_bounds (or, without bounds, the dataset's min/max) to [-1, 1].
     a_min = np.full(a_dim, bounds[0], np.float32) if bounds is not None else data.action_min
     a_max = np.full(a_dim, bounds[1], np.float32) if bounds is not None else data.action_max
-    config = d3rlpy.algos.CQLConfig(
+    scalers = {
+        "observation_scaler": StandardObservationScaler(
+            mean=data.obs_mean, std=data.obs_std, eps=ours["normalization_std_eps"]
+        ),
+        "action_scaler": MinMaxActionScaler(minimum=a_min, maximum=a_max),
+    }
+    if algo == "iql":
+        return d3rlpy.algos.IQLConfig(
+            actor_learning_rate=ours["actor_lr"],
+            critic_learning_rate=ours["critic_lr"],
+            actor_encoder_factory=VectorEncoderFactory(hidden_units=list(ours["actor_layer_dims"])),
+            critic_encoder_factory=VectorEncoderFactory(hidden_units=list(ours["critic_layer_dims"])),
+            value_encoder_factory=VectorEncoderFactory(hidden_units=list(ours["value_layer_dims"])),
+            batch_size=ours["batch_size"],
+            gamma=ours["discount"],
+            tau=ours["target_tau"],
+            n_critics=ours["critic_ensemble_n"],
+            expectile=ours["expectile"],
+            weight_temp=ours["temperature"],
+            max_weight=ours["max_weight"],
+            **scalers,
+        ).create(device=device)
+
+    lagrange = ours["target_q_gap"] is not None and ours["target_q_gap"] >= 0
+    config = getattr(d3rlpy.algos, PEER_ALGOS[algo])(
         actor_learning_rate=ours["actor_lr"],
         critic_learning_rate=ours["critic_lr"],
         temp_learning_rate=(
@@ -317,10 +409,7 @@ def make_cql(ours: dict[str, Any], data: Transitions, device: str):
         n_action_samples=ours["num_random_actions"],
         soft_q_backup=not ours["deterministic_backup"],
         max_q_backup=False,
-        observation_scaler=StandardObservationScaler(
-            mean=data.obs_mean, std=data.obs_std, eps=ours["normalization_std_eps"]
-        ),
-        action_scaler=MinMaxActionScaler(minimum=a_min, maximum=a_max),
+        **scalers,
     )
     return config.create(device=device)
 
@@ -463,6 +552,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--eval-episodes", type=int, default=20)
     p.add_argument("--final-episodes", type=int, default=100)
     p.add_argument("--preset", default=DEFAULT_PRESET, help="our training preset whose settings to map")
+    p.add_argument("--spec", help="a study spec (name or file) whose --method's settings to map instead")
+    p.add_argument("--method", help="the method of --spec (its name); its policy type picks the algorithm")
     p.add_argument("--device", default="cpu", help="cpu or cuda[:N]")
     p.add_argument("--out", type=Path, required=True, help="result JSON")
     p.add_argument("--compare", type=Path, help="our run's result.json: print ours vs d3rlpy at the end")
@@ -472,6 +563,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
             p.error(f"--{name.replace('_', '-')} must be >= 1")
     if args.eval_every < 0:
         p.error("--eval-every must be >= 0")
+    if (args.spec is None) != (args.method is None):
+        p.error("--spec and --method go together")
     return args
 
 
@@ -501,31 +594,41 @@ def main(argv: list[str] | None = None) -> None:
     if data.task is not None and task != data.task:
         fail(f"--task {task}: the dataset was recorded in {data.task} ({args.dataset}/meta/source.json)")
     env_cfg = grasp_env_config(data, task)
-    preset = read_preset(args.preset)
-    ours = our_settings(args.preset, preset)
-    check_mappable(ours, args.preset)
+    if args.spec is not None:
+        algo, ours, steps = method_settings(args.spec, args.method)
+        source = f"{args.spec} method {args.method!r}"
+    else:
+        preset = read_preset(args.preset)
+        algo, ours, steps, source = (
+            "cql",
+            preset_settings(args.preset, preset),
+            preset.get("steps"),
+            args.preset,
+        )
+    check_mappable(ours, algo, source)
     if args.steps is None:
-        if not preset.get("steps"):
-            fail(f"preset {args.preset}: no steps: pass --steps")
-        args.steps = int(preset["steps"])
+        if not steps:
+            fail(f"{source}: no steps: pass --steps")
+        args.steps = int(steps)
+    name = f"d3rlpy {PEER_ALGOS[algo].removesuffix('Config')}"
     final_seed = EvalSpec().final_seed(args.seed)
     args.out.parent.mkdir(parents=True, exist_ok=True)
 
     start = time.perf_counter()
     d3rlpy.seed(args.seed)
     dataset = mdp_dataset(data)
-    algo = make_cql(ours, data, args.device)
-    algo.build_with_dataset(dataset)
-    policy = D3rlpyRolloutPolicy(algo, data.observation_keys)
+    peer = make_peer(algo, ours, data, args.device)
+    peer.build_with_dataset(dataset)
+    policy = D3rlpyRolloutPolicy(peer, data.observation_keys)
 
     evaluations: list[dict] = []
     training: list[dict] = []
     window: dict[str, list[float]] = {}
     train_s = 0.0
-    progress = tqdm(range(1, args.steps + 1), desc="d3rlpy CQL", unit="update", dynamic_ncols=True)
+    progress = tqdm(range(1, args.steps + 1), desc=name, unit="update", dynamic_ncols=True)
     for step in progress:
         t0 = time.perf_counter()
-        losses = algo.update(dataset.sample_transition_batch(algo.config.batch_size))
+        losses = peer.update(dataset.sample_transition_batch(peer.config.batch_size))
         train_s += time.perf_counter() - t0
         for k, v in losses.items():
             window.setdefault(k, []).append(float(v))
@@ -549,7 +652,7 @@ def main(argv: list[str] | None = None) -> None:
     low, high = wilson_interval(final["successes"], final["n_episodes"])
     rates = [e["success_rate"] for e in evaluations]
     result = {
-        "implementation": f"d3rlpy {d3rlpy.__version__} CQL",
+        "implementation": f"{name} ({d3rlpy.__version__})",
         "dataset": str(args.dataset.resolve()),
         "task": task,
         "evaluations": evaluations,
@@ -565,9 +668,10 @@ def main(argv: list[str] | None = None) -> None:
         },
         "training": training,
         "settings": {
-            "preset": args.preset,
-            "ours": {k: ours[k] for k in OUR_KEYS},
-            "d3rlpy": json.loads(algo.config.serialize()),
+            "source": source,
+            "policy_type": algo,
+            "ours": {k: ours[k] for k in (IQL_KEYS if algo == "iql" else CQL_KEYS)},
+            "d3rlpy": json.loads(peer.config.serialize()),
             "steps": args.steps,
             "eval_every": args.eval_every,
             "eval_episodes": args.eval_episodes,
@@ -592,7 +696,7 @@ def main(argv: list[str] | None = None) -> None:
         }
     atomic_write_json(args.out, result)
     print(
-        f"d3rlpy CQL: max success {_fmt(result['max_success'])}, final {final['success_rate']:.2f} "
+        f"{name}: max success {_fmt(result['max_success'])}, final {final['success_rate']:.2f} "
         f"({final['successes']}/{final['n_episodes']} from seed {final_seed}), "
         f"{result['updates_per_s']:.1f} updates/s, wall {result['wall_s']:.0f} s -> {args.out}"
     )
