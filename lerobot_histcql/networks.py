@@ -187,6 +187,10 @@ class EnsembleMLP(nn.Module):
         `detach_params=True` evaluates with the weights cut from the graph: gradients still flow to the
         inputs (e.g. to the actor's action) but never into the ensemble's own parameters.
         """
+        if torch._C._are_functorch_transforms_active():
+            # Inside torch.func transforms (vmap over seeds, grad): a custom autograd.Function without
+            # vmap/jvp rules cannot run there, so compute the same function in plain autograd ops.
+            return self.reference_forward(x, pairs, detach_params)
         if x.dim() == 2:
             x = x.unsqueeze(0).expand(self.ensemble_size, -1, -1)
         weights = [layer.weight for layer in self.layers]
