@@ -188,9 +188,9 @@ class EnsembleMLP(nn.Module):
         inputs (e.g. to the actor's action) but never into the ensemble's own parameters.
         """
         if torch._C._are_functorch_transforms_active():
-            # Inside torch.func transforms (vmap over seeds, grad): a custom autograd.Function without
-            # vmap/jvp rules cannot run there, so compute the same function in plain autograd ops.
-            return self.reference_forward(x, pairs, detach_params)
+            # Inside torch.func transforms (vmap over seeds, grad) the custom autograd.Function, which has
+            # no vmap rule, cannot run: the same arithmetic in plain autograd ops instead.
+            return self.plain_forward(x, pairs, detach_params)
         if x.dim() == 2:
             x = x.unsqueeze(0).expand(self.ensemble_size, -1, -1)
         weights = [layer.weight for layer in self.layers]
@@ -198,6 +198,29 @@ class EnsembleMLP(nn.Module):
         if detach_params:
             weights, biases = [w.detach() for w in weights], [b.detach() for b in biases]
         return _EnsembleMLPFunction.apply(x, pairs, *weights, *biases)
+
+    def plain_forward(self, x: Tensor, pairs: Tensor | None = None, detach_params: bool = False) -> Tensor:
+        """`forward`'s arithmetic (the first layer split, x_b W_z computed once per state) in plain autograd
+        ops, which torch.func can transform: `forward` takes this path inside vmap / grad.
+
+        Unlike `reference_forward` it never builds the B * K pairs [x_b, pairs_bk]: for an RNN critic's
+        256-D state that would multiply the first layer's work by about 25.
+        """
+        if x.dim() == 2:
+            x = x.unsqueeze(0).expand(self.ensemble_size, -1, -1)
+        weights = [layer.weight for layer in self.layers]
+        biases = [layer.bias for layer in self.layers]
+        if detach_params:
+            weights, biases = [w.detach() for w in weights], [b.detach() for b in biases]
+        e, b, x_dim = x.shape
+        h = torch.baddbmm(biases[0], x, weights[0][:, :x_dim])
+        if pairs is not None:
+            k = pairs.shape[0] // b
+            h = torch.matmul(pairs, weights[0][:, x_dim:]).view(e, b, k, -1) + h.unsqueeze(2)
+            h = h.reshape(e, b * k, -1)
+        for w, bias in zip(weights[1:], biases[1:], strict=True):
+            h = torch.baddbmm(bias, F.relu(h), w)
+        return h
 
     def reference_forward(
         self, x: Tensor, pairs: Tensor | None = None, detach_params: bool = False

@@ -149,3 +149,28 @@ def test_ensemble_mlp_under_autocast_matches_autograd():
     for got, want in zip(*grads, strict=True):
         assert got.dtype == torch.float32
         torch.testing.assert_close(got, want)
+
+
+@pytest.mark.parametrize("with_pairs", [False, True])
+def test_ensemble_mlp_under_torch_func_transforms_matches_its_reference(with_pairs):
+    """Inside vmap / grad (batched seeds) `forward` takes `plain_forward`: per vmapped member, the values
+    and parameter gradients of `reference_forward`, with and without state-action pairs."""
+    from torch.func import functional_call, grad, stack_module_state, vmap
+
+    torch.manual_seed(5)
+    mlps = [EnsembleMLP(2, 5 + 3, (8, 6), 1).double() for _ in range(3)]
+    params, _ = stack_module_state(mlps)
+    states = torch.randn(3, 2, 4, 5, dtype=torch.double)
+    pairs = torch.randn(3, 4 * 7, 3, dtype=torch.double) if with_pairs else None
+    if not with_pairs:
+        states = torch.randn(3, 2, 9, 8, dtype=torch.double)
+
+    def loss(p, x, a):
+        return functional_call(mlps[0], p, (x, a)).pow(2).sum()
+
+    got = vmap(grad(loss), in_dims=(0, 0, 0 if with_pairs else None))(params, states, pairs)
+    for s, mlp in enumerate(mlps):
+        out = mlp.reference_forward(states[s], None if pairs is None else pairs[s])
+        want = torch.autograd.grad(out.pow(2).sum(), list(mlp.parameters()))
+        for (name, _), w in zip(mlp.named_parameters(), want, strict=True):
+            torch.testing.assert_close(got[name][s], w)
