@@ -192,6 +192,27 @@ def test_views_write_through_to_the_stacked_tensors(dataset):
     assert [p.agent.log_alpha.item() for p in policies] == seeds.params["agent.log_alpha"].tolist()
 
 
+@pytest.mark.parametrize("policy_type", ["cql_rnn", "iql_ext"])
+def test_each_seed_saves_loads_and_acts_as_its_separate_copy(policy_type, dataset, tmp_path):
+    """Per-seed code runs on the views unchanged: `save_pretrained` writes seed s's own weights,
+    `from_pretrained` reads them back, and `select_action` acts as the separately trained copy."""
+    seeds, separate, _, _ = _train_both(policy_type, dataset, updates=1)
+    frame = {k: v[:, -1] for k, v in _batches(seeds.policies[0].config, dataset, 0)[0].items()
+             if k.startswith("observation.") and not k.endswith("_is_pad")}  # fmt: skip
+    for s in (0, 2):
+        seeds.policies[s].save_pretrained(tmp_path / f"seed{s}")
+        loaded = type(separate[s]).from_pretrained(tmp_path / f"seed{s}")
+        saved = loaded.state_dict()
+        for name, value in separate[s].state_dict().items():
+            torch.testing.assert_close(saved[name], value, rtol=TOLERANCE, atol=0.0)
+        for policy in (seeds.policies[s], separate[s], loaded):
+            policy.eval()
+            policy.reset()
+        action = seeds.policies[s].select_action(frame)
+        torch.testing.assert_close(action, separate[s].select_action(frame), rtol=1e-4, atol=1e-6)
+        torch.testing.assert_close(loaded.select_action(frame), action)
+
+
 @pytest.mark.parametrize("policy_type", POLICY_TYPES)
 def test_each_seed_starts_from_its_separate_runs_weights(policy_type, dataset):
     cfg = _config(policy_type, dataset)

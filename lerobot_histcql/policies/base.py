@@ -104,6 +104,20 @@ class HistcqlPolicy(HistcqlModelCardMixin, PreTrainedPolicy):
         finally:
             _FROM_CHECKPOINT.reset(token)
 
+    def _save_pretrained(self, save_directory: Path, state_dict: dict[str, Tensor] | None = None) -> None:
+        """LeRobot's, except that tensors which are views into a larger storage (one seed's row of a
+        `SeedBatch`'s stacked parameters) are written from copies: safetensors refuses to save part of a
+        storage. Tensors that are shared (the same object under two names) stay shared."""
+        if state_dict is None:
+            own = self.state_dict()
+            if any(_is_partial_view(t) for t in own.values()):
+                copies: dict[int, Tensor] = {}
+                state_dict = {
+                    k: copies.setdefault(id(t), t.clone()) if _is_partial_view(t) else t
+                    for k, t in own.items()
+                }
+        super()._save_pretrained(save_directory, state_dict)
+
     # ---- inputs, cameras included ------------------------------------------------------------------------
 
     def observations(
@@ -204,3 +218,8 @@ class HistcqlPolicy(HistcqlModelCardMixin, PreTrainedPolicy):
     def check_environment(self, feature_names: dict[str, list[str]]) -> None:
         """Raise `FeatureMismatchError` if the env's per-dimension observation names differ from the data's."""
         self.config.check_environment(feature_names)
+
+
+def _is_partial_view(tensor: Tensor) -> bool:
+    """Whether `tensor` covers only part of its storage (e.g. one row of a stacked tensor)."""
+    return tensor.untyped_storage().nbytes() != tensor.numel() * tensor.element_size()
