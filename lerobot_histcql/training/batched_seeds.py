@@ -20,8 +20,10 @@ target critics' soft update, the `num_updates` counter), `select_action`, `save_
 Random draws inside the losses (actor samples, uniform CQL actions) are independent per seed with
 `randomness="different"` (training). With `randomness="same"` every seed gets the draws one unbatched run
 would make from the same RNG state, which is what lets the tests compare a batched update with S separate
-ones. Inside the transforms the critics run `EnsembleMLP.reference_forward` (their fast custom autograd
+ones. Inside the transforms the critics run `EnsembleMLP.plain_forward` (their fast custom autograd
 function has no vmap rule), so batched and separate updates agree up to float rounding, not bit for bit.
+PyTorch has no vmap rule for its LSTM / GRU kernels either: under vmap it runs them once per seed (a
+performance warning says so), correct but not batched.
 """
 
 from __future__ import annotations
