@@ -98,6 +98,7 @@ def test_every_packaged_spec_with_runs_has_a_record_or_is_not_run_yet():
         "appendix_a_2_cql_ext",
         "appendix_a_3_cql_rnn",
         "table_6_8",
+        "table_6_8_generated",
     }
 
 
