@@ -27,7 +27,8 @@ import json
 import logging
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 
 import torch
@@ -95,17 +96,104 @@ def is_due(step: int, freq: int, last_step: int) -> bool:
     return (freq > 0 and step % freq == 0) or step == last_step
 
 
+class UpdateTimer:
+    """Seconds of a log window spent in updates: its wall time less that of the bookkeeping in it."""
+
+    def __init__(self) -> None:
+        self.restart()
+
+    def restart(self) -> None:
+        self.start, self.other_s = time.perf_counter(), 0.0
+
+    def updates_s(self) -> float:
+        return time.perf_counter() - self.start - self.other_s
+
+    @contextmanager
+    def not_training(self) -> Iterator[None]:
+        start = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.other_s += time.perf_counter() - start
+
+
+def run_trainers(
+    trainers: Sequence["FastTrainer"],
+    update: Callable[[], None],
+    stop: StopOnSignal,
+    desc: str,
+    on_stop: Callable[[TrainingInterrupted], TrainingInterrupted],
+) -> list[dict]:
+    """Train `trainers` (see `train_loop`) with one progress bar, then finish each; their summaries.
+
+    A signal raises `on_stop(interrupted)`, which saves what the stop keeps and gives the line to show.
+    """
+    first = trainers[0]
+    progress = tqdm(total=first.cfg.steps, initial=first.step, desc=desc, unit="step", dynamic_ncols=True)
+    for trainer in trainers:
+        trainer.policy.train()
+        trainer.saved_step = trainer.step if trainer.cfg.resume else None
+    try:
+        with stop.deferred():
+            train_loop(trainers, update, stop, progress)
+    except TrainingInterrupted as e:
+        progress.close()
+        raise on_stop(e) from None
+    progress.close()
+    with stop.deferred():  # a signal now changes nothing: the training is complete
+        return [trainer._finish() for trainer in trainers]
+
+
+def train_loop(
+    trainers: Sequence["FastTrainer"], update: Callable[[], None], stop: StopOnSignal, progress: tqdm
+) -> None:
+    """Train `trainers` (one run, or the seeds of a batched run, all at one step) to their last step;
+    `update()` advances every one of them by one step.
+
+    Every trainer's evaluations of a step come before any of its checkpoints, so a stop inside an
+    evaluation leaves all of them at the same last checkpoint.
+    """
+    first = trainers[0]
+    timer = UpdateTimer()
+    for trainer in trainers:
+        trainer.step_complete = True
+    while first.step < first.cfg.steps:
+        stop.raise_if_requested()  # the safe point: everything belongs to the trainers' step
+        for trainer in trainers:
+            trainer.step_complete = False
+        update()
+        progress.update(1)
+        updates_s = timer.updates_s()
+        with timer.not_training():  # evaluations, checkpoints and plots are not training time
+            records = [trainer.evaluate_step(stop, updates_s) for trainer in trainers]
+            for trainer, record in zip(trainers, records, strict=True):
+                trainer.save_step(record)
+        if logged := [r for r in records if "train/loss" in r]:
+            loss = sum(r["train/loss"] for r in logged) / len(logged)
+            progress.set_postfix(loss=f"{loss:.3g}", ups=f"{logged[0]['train/updates_per_s']:.1f}")
+            timer.restart()
+    stop.raise_if_requested()
+
+
 class FastTrainer:
     """One training run: `__init__` sets it up (or resumes it), `run` trains, evaluates and saves.
 
     `before_publish(staging, step)` runs inside every checkpoint save, once the checkpoint is complete
-    in its staging folder and before it is renamed into place (see `CheckpointWriter`).
+    in its staging folder and before it is renamed into place (see `CheckpointWriter`); `before_save(step)`
+    runs before each save once the policy is checked finite (a batched run copies the seed's optimizer
+    state in). `validate=False` takes `cfg` as already validated (`cfg.validate()` reads the command line
+    again, which would point every seed of a batched run at the first seed's checkpoint).
     """
 
     def __init__(
-        self, cfg: FastTrainConfig, before_publish: Callable[[Path, int], None] = lambda staging, step: None
+        self,
+        cfg: FastTrainConfig,
+        before_publish: Callable[[Path, int], None] = lambda staging, step: None,
+        before_save: Callable[[int], None] = lambda step: None,
+        validate: bool = True,
     ) -> None:
-        cfg.validate()
+        if validate:
+            cfg.validate()
         if cfg.policy is None:
             raise ValueError(
                 "lerobot-histcql-train trains policies: pass --policy.type=... or --policy.path=..."
@@ -130,7 +218,7 @@ class FastTrainer:
         self._build_policy()
         self._cache_camera_features()
         self._start_or_resume()
-        self._open_outputs(before_publish)
+        self._open_outputs(before_publish, before_save)
         logging.info(
             f"lerobot-histcql-train: {cfg.policy.type}, {self.train_data.num_frames} train frames"
             f"{f', {self.val_data.num_frames} held-out' if self.val_data else ''}, batch {cfg.batch_size}, "
@@ -244,7 +332,9 @@ class FastTrainer:
         self.generator = torch.Generator(device=self.device)
         self.generator.manual_seed((self.cfg.seed or 0) + self.step)
 
-    def _open_outputs(self, before_publish: Callable[[Path, int], None]) -> None:
+    def _open_outputs(
+        self, before_publish: Callable[[Path, int], None], before_save: Callable[[int], None]
+    ) -> None:
         """Metrics log, checkpoint writer, best-checkpoint record, env evaluator and wandb."""
         cfg = self.cfg
         self.log = MetricsLog(self.output_dir / "metrics.jsonl")
@@ -262,7 +352,7 @@ class FastTrainer:
             self.scheduler,
             self.preprocessor,
             self.postprocessor,
-            before_save=self._raise_if_diverged,
+            before_save=lambda step: (self._raise_if_diverged(step), before_save(step)),
             before_publish=before_publish,
         )
         self.best = BestTracker(
@@ -284,84 +374,72 @@ class FastTrainer:
         checkpoint of the current step, or during an env evaluation without one (that evaluation is
         then done again on resume), raising `TrainingInterrupted` with the message to show.
         """
-        cfg = self.cfg
         stop = stop or StopOnSignal()  # not entered: no handlers, never interrupts
-        progress = tqdm(
-            total=cfg.steps,
-            initial=self.step,
-            desc=f"train {cfg.policy.type}",
-            unit="step",
-            dynamic_ncols=True,
+        [summary] = run_trainers(
+            [self], self.update_policy, stop, f"train {self.cfg.policy.type}", self._stop_on
         )
-        self.policy.train()
-        self.saved_step = self.step if cfg.resume else None
-        try:
-            with stop.deferred():
-                self._loop(stop, progress)
-        except TrainingInterrupted as e:
-            progress.close()
-            raise self._stop_on(e) from None
-        progress.close()
-        with stop.deferred():  # a signal now changes nothing: the training is complete
-            return self._finish()
+        return summary
 
-    def _loop(self, stop: StopOnSignal, progress: tqdm) -> None:
+    def evaluate_step(self, stop: StopOnSignal, updates_s: float) -> dict:
+        """The bookkeeping of `self.step` that reads the policy: the log window, the validation loss and
+        the env evaluation (rollouts are interruptible: they change no training state), and the best
+        checkpoint they may make. Returns the record so far."""
         cfg = self.cfg
-        window_start, other_s = time.perf_counter(), 0.0
+        record: dict = {}
+        if is_due(self.step, cfg.log_freq, cfg.steps):
+            record |= self._read_window(updates_s=updates_s)
+        if self.val_data is not None and cfg.eval_steps > 0 and is_due(self.step, cfg.eval_steps, cfg.steps):
+            record |= self._validate()
+        if (
+            self.env_evaluator is not None
+            and cfg.env_eval_freq > 0
+            and is_due(self.step, cfg.env_eval_freq, cfg.steps)
+        ):
+            with stop.immediate():  # rollouts change no training state: stop within seconds
+                record |= self._evaluate_in_env()
+        return record
+
+    def save_step(self, record: dict) -> None:
+        """The rest of `self.step`'s bookkeeping: its checkpoint when due and its record; then the step is
+        complete (a stop saves it)."""
+        cfg = self.cfg
+        if cfg.save_checkpoint and is_due(self.step, cfg.save_freq, cfg.steps):
+            self.writer.save_step(self.step)
+            self.saved_step = self.step
+        if record:
+            self._write_record(record)
         self.step_complete = True
-        while self.step < cfg.steps:
-            stop.raise_if_requested()  # the safe point: everything belongs to `self.step`
-            self.step_complete = False
-            self.update_policy()
-            progress.update(1)
-            record: dict = {}
-            if is_due(self.step, cfg.log_freq, cfg.steps):
-                record |= self._read_window(updates_s=time.perf_counter() - window_start - other_s)
-                progress.set_postfix(
-                    loss=f"{record['train/loss']:.3g}", ups=f"{record['train/updates_per_s']:.1f}"
-                )
-                window_start, other_s = time.perf_counter(), 0.0
-            other_start = time.perf_counter()  # evaluations, checkpoints and plots are not training time
-            if (
-                self.val_data is not None
-                and cfg.eval_steps > 0
-                and is_due(self.step, cfg.eval_steps, cfg.steps)
-            ):
-                record |= self._validate()
-            if (
-                self.env_evaluator is not None
-                and cfg.env_eval_freq > 0
-                and is_due(self.step, cfg.env_eval_freq, cfg.steps)
-            ):
-                with stop.immediate():  # rollouts change no training state: stop within seconds
-                    record |= self._evaluate_in_env()
-            if cfg.save_checkpoint and is_due(self.step, cfg.save_freq, cfg.steps):
-                self.writer.save_step(self.step)
-                self.saved_step = self.step
-            if record:
-                self._write_record(record)
-            self.step_complete = True
-            other_s += time.perf_counter() - other_start
-        stop.raise_if_requested()
+
+    def save_on_stop(self) -> None:
+        """On a stop, save the current step if it is complete and not saved yet."""
+        if self.step_complete and self.cfg.save_checkpoint and self.saved_step != self.step and self.step > 0:
+            self.writer.save_step(self.step)
+            self.saved_step = self.step
+
+    def stopped_where(self, interrupted: TrainingInterrupted) -> str:
+        if not self.step_complete:
+            return f"{interrupted.signal_name} in the env evaluation of step {self.step}"
+        return f"{interrupted.signal_name} at step {self.step}"
 
     def _stop_on(self, interrupted: TrainingInterrupted) -> TrainingInterrupted:
         """Save the current step if it is complete and not saved yet; the one line to show."""
-        where = f"{interrupted.signal_name} at step {self.step}"
+        self.save_on_stop()
         last = self.output_dir / CHECKPOINTS_DIR / LAST_CHECKPOINT_LINK
-        if not self.step_complete:
-            where = f"{interrupted.signal_name} in the env evaluation of step {self.step}"
-        elif self.cfg.save_checkpoint and self.saved_step != self.step and self.step > 0:
-            self.writer.save_step(self.step)
-            self.saved_step = self.step
         if last.is_dir():
             saved = f"checkpoint {last.resolve()} (step {checkpoint_step(last)})"
-            how = (
-                f"continue with --config_path={last / 'pretrained_model' / 'train_config.json'} --resume=true"
-                + (" --drop_non_finite=true" if self.cfg.drop_non_finite else "")
-            )
+            how = f"continue with {self.resume_flags()}"
         else:
             saved, how = "no checkpoint was written", "start it again"
-        return TrainingInterrupted(interrupted.signum, f"interrupted by {where}: {saved}; {how}")
+        return TrainingInterrupted(
+            interrupted.signum, f"interrupted by {self.stopped_where(interrupted)}: {saved}; {how}"
+        )
+
+    def resume_flags(self) -> str:
+        """The flags that continue this run from its last checkpoint."""
+        last = self.output_dir / CHECKPOINTS_DIR / LAST_CHECKPOINT_LINK
+        return f"--config_path={last / 'pretrained_model' / 'train_config.json'} --resume=true" + (
+            " --drop_non_finite=true" if self.cfg.drop_non_finite else ""
+        )
 
     def update_policy(self) -> None:
         """One gradient step on a batch sampled from the in-memory windows (as `lerobot-train`'s)."""
