@@ -176,6 +176,63 @@ class SeedBatch:
             policy.update()
         return losses.detach(), info
 
+    # ---- per-seed optimizer state (checkpoints of a seed as a separate run's) ------------------------
+
+    def _parameter_pairs(self, optimizer: torch.optim.Optimizer) -> list[tuple[Tensor, Tensor]]:
+        """(stacked parameter, the parameter `optimizer` holds in its place), both optimizers' groups in
+        order: `optimizer` must be one seed's, built from its policy's `get_optim_params` as ours is."""
+        mine = [p for g in self.optimizer.param_groups for p in g["params"]]
+        theirs = [p for g in optimizer.param_groups for p in g["params"]]
+        if len(mine) != len(theirs) or any(a.shape[1:] != b.shape for a, b in zip(mine, theirs, strict=True)):
+            raise ValueError("the optimizer's parameter groups are not a seed's of this SeedBatch")
+        return list(zip(mine, theirs, strict=True))
+
+    def copy_optimizer_state_to(self, seed: int, optimizer: torch.optim.Optimizer) -> None:
+        """Seed `seed`'s slice of the stacked optimizer's state into `optimizer` (that seed's own), as
+        copies: what a separate run of the seed would hold, for its checkpoint.
+
+        Every state entry is elementwise (seed axis first) but Adam's `step` counter, which all seeds
+        share (they step together)."""
+        for stacked, param in self._parameter_pairs(optimizer):
+            state = self.optimizer.state.get(stacked)
+            if not state:
+                optimizer.state.pop(param, None)
+                continue
+            optimizer.state[param] = {
+                k: (v.clone() if k == "step" else v[seed].clone())
+                if isinstance(v, Tensor)
+                else copy.deepcopy(v)
+                for k, v in state.items()
+            }
+
+    def load_optimizer_states(self, optimizers: Sequence[torch.optim.Optimizer]) -> None:
+        """The seeds' own optimizer states (resumed from their checkpoints), stacked into ours; the
+        inverse of `copy_optimizer_state_to`. The seeds must be at the same step."""
+        if len(optimizers) != self.num_seeds:
+            raise ValueError(f"{len(optimizers)} optimizers for {self.num_seeds} seeds")
+        pairs = [self._parameter_pairs(o) for o in optimizers]
+        for i, (stacked, _) in enumerate(pairs[0]):
+            states = [o.state.get(seed_pairs[i][1]) for o, seed_pairs in zip(optimizers, pairs, strict=True)]
+            if not any(states):
+                continue
+            if not all(states) or any(st.keys() != states[0].keys() for st in states):
+                raise ValueError(
+                    "the seeds' optimizer states differ in which parameters or entries they hold"
+                )
+            stacked_state = {}
+            for k, v in states[0].items():
+                if k == "step" or not isinstance(v, Tensor):
+                    if any(not _same(st[k], v) for st in states[1:]):
+                        raise ValueError(f"the seeds' optimizers are at different '{k}'")
+                    stacked_state[k] = v.clone() if isinstance(v, Tensor) else copy.deepcopy(v)
+                else:
+                    stacked_state[k] = torch.stack([st[k] for st in states]).to(stacked.device)
+            self.optimizer.state[stacked] = stacked_state
+
+
+def _same(a: Any, b: Any) -> bool:
+    return torch.equal(a, b) if isinstance(a, Tensor) else a == b
+
 
 def _check_same_structure(policies: Sequence[HistcqlPolicy]) -> None:
     """The policies must be one type with the same parameter and buffer names, shapes and dtypes."""
