@@ -1,5 +1,5 @@
 """`FastTrainConfig`: `lerobot-train`'s `TrainPipelineConfig` with the fast trainer's batch-size default
-and its one field more, `--drop_non_finite`."""
+and its two fields more, `--drop_non_finite` and `--seeds`."""
 
 from __future__ import annotations
 
@@ -29,12 +29,18 @@ class FastTrainConfig(TrainPipelineConfig):
     infinity is refused (false, the default); true trains without those frames: no window that reads
     one (s' included) is ever sampled, in training or validation, the statistics of the features they
     spoil are computed again over the other frames, and a log line says what was left out.
+
+    `seeds`: train this configuration for each of these seeds in one process, one batched update for
+    all of them (`lerobot_histcql.training.seeds_train`), seed S into `<output_dir>/seed<S>/` as a
+    separate `--seed=S` run writes it. Also left out of `train_config.json`: each seed's is a plain
+    single-seed config.
     """
 
     batch_size: int = DEFAULT_BATCH_SIZE
     drop_non_finite: bool = False
+    seeds: list[int] | None = None
 
     def _save_pretrained(self, save_directory: Path) -> None:
         config = draccus.encode(self)
-        del config["drop_non_finite"]
+        del config["drop_non_finite"], config["seeds"]
         (Path(save_directory) / TRAIN_CONFIG_NAME).write_text(json.dumps(config, indent=4))

@@ -19,6 +19,9 @@ continues it), plus:
   (refused in one line otherwise, as by `lerobot-train`);
 - with `--policy.freeze_vision_encoder=true`, every camera frame encoded once by the frozen encoder
   when the data is loaded, the batches carrying those features instead of frames (`_cache_camera_features`);
+- `--seeds=[0,1,2]`: the configuration trained for each seed in one process, one batched update for all
+  of them per step, seed S into `<output_dir>/seed<S>/` as a separate `--seed=S` run writes it
+  (`seeds_train`);
 - `metrics.jsonl`, `summary.json` and `learning_curve.png` in the output folder, wandb when
   `--wandb.enable=true`, a progress bar, and `--policy.push_to_hub=true` as in `lerobot-train`.
 """
@@ -94,6 +97,17 @@ class UnsupportedPolicyError(ValueError):
 def is_due(step: int, freq: int, last_step: int) -> bool:
     """The trainer's schedule: every `freq` steps (none with freq 0) and at the last step."""
     return (freq > 0 and step % freq == 0) or step == last_step
+
+
+def check_histcql_policy(cfg: FastTrainConfig) -> None:
+    """The trainer relies on `HistcqlPolicy`: a policy of another package is for `lerobot-train`."""
+    if cfg.policy is None:
+        raise ValueError("lerobot-histcql-train trains policies: pass --policy.type=... or --policy.path=...")
+    if not isinstance(cfg.policy, HistcqlConfig):
+        raise UnsupportedPolicyError(
+            f"policy type '{cfg.policy.type}' is not one of this package's ({', '.join(POLICY_TYPES)}): "
+            "train it with lerobot-train"
+        )
 
 
 class UpdateTimer:
@@ -192,17 +206,13 @@ class FastTrainer:
         before_save: Callable[[int], None] = lambda step: None,
         validate: bool = True,
     ) -> None:
+        if cfg.seeds is not None:
+            raise ConfigValueError(
+                "FastTrainer trains one seed: --seeds runs go through train() (SeedsTrainer)"
+            )
         if validate:
             cfg.validate()
-        if cfg.policy is None:
-            raise ValueError(
-                "lerobot-histcql-train trains policies: pass --policy.type=... or --policy.path=..."
-            )
-        if not isinstance(cfg.policy, HistcqlConfig):
-            raise UnsupportedPolicyError(
-                f"policy type '{cfg.policy.type}' is not one of this package's ({', '.join(POLICY_TYPES)}): "
-                "train it with lerobot-train"
-            )
+        check_histcql_policy(cfg)
         lr = getattr(cfg.optimizer, "lr", None)
         if lr is not None and not lr >= 0:
             raise ConfigValueError(f"--optimizer.lr must be a learning rate >= 0, got {lr}")
@@ -606,9 +616,14 @@ def train(cfg: FastTrainConfig) -> dict:
     """Run a training job; returns a summary (final metrics, evaluations, best checkpoint, max success).
 
     SIGINT / SIGTERM stop it cleanly (`lerobot_histcql.training.interrupts`): `TrainingInterrupted`.
+    With `cfg.seeds`, every seed's run in one process (`seeds_train`); a dict of their summaries by seed.
     """
     init_logging()
     with StopOnSignal() as stop:
+        if cfg.seeds is not None:
+            from lerobot_histcql.training.seeds_train import SeedsTrainer  # it builds on this module
+
+            return SeedsTrainer(cfg).run(stop)
         return FastTrainer(cfg).run(stop)
 
 
@@ -637,6 +652,9 @@ def main() -> None:
     init_logging()
     register_third_party_plugins()
     try:
+        from lerobot_histcql.training.seeds_train import refuse_seed_with_seeds
+
+        refuse_seed_with_seeds(sys.argv[1:])
         sys.argv[1:] = _resume_from_a_complete_checkpoint(sys.argv[1:])
         _cli()
     except TrainingInterrupted as e:
