@@ -62,3 +62,20 @@ def parse_train_config(argv: list[str]):
     finally:
         sys.argv = old
     return parsed["cfg"]
+
+
+def run_main(argv: list[str], monkeypatch) -> int:
+    """`lerobot-histcql-train`'s `main` in this process (the same code as the console script, without
+    its ~10 s of imports); its exit status."""
+    from lerobot_histcql.training.fast_train import main
+
+    monkeypatch.setattr(sys, "argv", argv)
+    monkeypatch.setenv("HF_HUB_OFFLINE", "1")
+    monkeypatch.setenv("WANDB_MODE", "disabled")
+    try:
+        main()
+    except SystemExit as e:
+        if isinstance(e.code, str):  # what the interpreter prints when `sys.exit(message)` ends it
+            print(e.code, file=sys.stderr)
+        return e.code if isinstance(e.code, int) else 1
+    return 0

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import cli_env, run_cli
+from helpers import cli_env, run_cli, run_main
 
 BIN = Path(sys.executable).parent
 REPO = "test/synthetic"
@@ -175,21 +175,7 @@ def test_every_file_of_a_checkpoint_is_checked(two_checkpoints, tmp_path, how, w
         assert problem is not None and str(path) in problem, (name, problem)
 
 
-def _main(argv: list[str], monkeypatch) -> int:
-    """`lerobot-histcql-train`'s `main` in this process (the same code as the console script, without
-    its ~10 s of imports); its exit status."""
-    from lerobot_histcql.training.fast_train import main
-
-    monkeypatch.setattr(sys, "argv", argv)
-    monkeypatch.setenv("HF_HUB_OFFLINE", "1")
-    monkeypatch.setenv("WANDB_MODE", "disabled")
-    try:
-        main()
-    except SystemExit as e:
-        if isinstance(e.code, str):  # what the interpreter prints when `sys.exit(message)` ends it
-            print(e.code, file=sys.stderr)
-        return e.code if isinstance(e.code, int) else 1
-    return 0
+_main = run_main
 
 
 def test_resume_of_a_truncated_last_continues_from_the_newest_complete_checkpoint(
