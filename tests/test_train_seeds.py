@@ -182,8 +182,10 @@ def test_without_random_draws_each_seed_trains_as_a_separate_run_and_resumes_as_
         argv = [str(BIN / "lerobot-histcql-train"), f"--config_path={config}", "--resume=true", "--steps=6"]
         assert run_main(argv, monkeypatch) == 0
         assert _step(run) == 6
-    for a, b in zip(_checkpoint(mine, 6), _checkpoint(separate, 6), strict=True):
-        _assert_close(a, b)
+    # The same continuation as the batched resume of both seeds (its optimizer states stacked back).
+    for resumed in (mine, copy / "seed1"):
+        for a, b in zip(_checkpoint(resumed, 6), _checkpoint(separate, 6), strict=True):
+            _assert_close(a, b)
 
 
 def _signal_after_a_log(metrics: Path, signum: int, after_step: int) -> threading.Thread:
