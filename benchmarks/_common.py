@@ -134,3 +134,70 @@ def make_demo_dataset(
         convert_log,
     )
     return root
+
+
+# The study's `cpu` preset on OpenDoor's observation widths (state 12, environment 7; action 11), for the
+# update-rate benchmarks of the CQL family.
+STATE_DIM, ENV_DIM, ACTION_DIM, SEQUENCE_LENGTH = 12, 7, 11, 2
+
+
+def preset_policy_config(policy_type: str, preset_file: str, device: str = "cpu"):
+    """`policy_type`'s config with the policy settings of `lerobot_histcql/presets/<preset_file>` (sequence
+    length 2 for the history types) on OpenDoor's widths; and the preset's batch size."""
+    import yaml
+    from lerobot.configs import FeatureType, PolicyFeature, PreTrainedConfig
+
+    import lerobot_histcql.policies  # noqa: F401  (registers the policy types)
+    from lerobot_histcql.presets import PRESET_DIR
+
+    preset = yaml.safe_load((PRESET_DIR / preset_file).read_text())
+    kwargs = dict(preset["policy"])
+    if policy_type != "cql":
+        kwargs["sequence_length"] = SEQUENCE_LENGTH
+    cfg = PreTrainedConfig.get_choice_class(policy_type)(
+        device=device,
+        input_features={
+            "observation.state": PolicyFeature(FeatureType.STATE, (STATE_DIM,)),
+            "observation.environment_state": PolicyFeature(FeatureType.ENV, (ENV_DIM,)),
+        },
+        output_features={"action": PolicyFeature(FeatureType.ACTION, (ACTION_DIM,))},
+        **kwargs,
+    )
+    return cfg, preset["batch_size"]
+
+
+def random_policy_batch(cfg, batch_size: int, seed: int = 0, device: str = "cpu") -> dict:
+    """LeRobot's windows for the config's delta indices (a window's length, or none for a single frame),
+    random values, no padding."""
+    import torch
+
+    g = torch.Generator().manual_seed(seed)
+    obs_t, act_t, rew_t = (
+        () if d is None else (len(d),)
+        for d in (cfg.observation_delta_indices, cfg.action_delta_indices, cfg.reward_delta_indices)
+    )
+    batch = {
+        "observation.state": torch.randn(batch_size, *obs_t, STATE_DIM, generator=g),
+        "observation.environment_state": torch.randn(batch_size, *obs_t, ENV_DIM, generator=g),
+        "action": torch.rand(batch_size, *act_t, ACTION_DIM, generator=g) * 2 - 1,
+        "next.reward": -torch.ones(batch_size, *rew_t),
+        "next.done": torch.zeros(batch_size, dtype=torch.bool),
+    }
+    windows = {"observation.state": obs_t, "observation.environment_state": obs_t, "action": act_t}
+    for key, t in (windows | {"next.reward": rew_t}).items():
+        if t:
+            batch[f"{key}_is_pad"] = torch.zeros(batch_size, *t, dtype=torch.bool)
+    return {k: v.to(device) for k, v in batch.items()}
+
+
+def update_step(policy, optimizer, batch: dict) -> Callable[[], None]:
+    """One update as the trainers run it: `forward`, backward, the optimizer's step, `update()`."""
+
+    def update() -> None:
+        loss, _ = policy.forward(batch)
+        loss.backward()
+        optimizer.step()
+        optimizer.zero_grad(set_to_none=True)
+        policy.update()
+
+    return update

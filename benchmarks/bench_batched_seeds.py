@@ -28,87 +28,34 @@ from collections.abc import Callable
 from pathlib import Path
 
 import torch
-import yaml
-from lerobot.configs import FeatureType, PolicyFeature, PreTrainedConfig
 from lerobot.policies.factory import get_policy_class
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import median, other_cpu_percent, table  # noqa: E402
+from _common import median, other_cpu_percent, preset_policy_config, random_policy_batch, table, update_step  # noqa: E402
 
 import lerobot_histcql.policies  # noqa: E402, F401  (registers the policy types)
-from lerobot_histcql.presets import PRESET_DIR  # noqa: E402
 from lerobot_histcql.training.batched_seeds import SeedBatch, seed_policies, stack_batches  # noqa: E402
 
-STATE_DIM, ENV_DIM, ACTION_DIM, SEQUENCE_LENGTH = 12, 7, 11, 2
-
-
-def make_config(policy_type: str, device: str):
-    preset = yaml.safe_load((PRESET_DIR / "cql_cpu_warm_start.yaml").read_text())
-    kwargs = dict(preset["policy"])
-    if policy_type != "cql":
-        kwargs["sequence_length"] = SEQUENCE_LENGTH
-    cfg = PreTrainedConfig.get_choice_class(policy_type)(
-        device=device,
-        input_features={
-            "observation.state": PolicyFeature(FeatureType.STATE, (STATE_DIM,)),
-            "observation.environment_state": PolicyFeature(FeatureType.ENV, (ENV_DIM,)),
-        },
-        output_features={"action": PolicyFeature(FeatureType.ACTION, (ACTION_DIM,))},
-        **kwargs,
-    )
-    return cfg, preset["batch_size"]
-
-
-def random_batch(cfg, batch_size: int, seed: int, device: str) -> dict[str, torch.Tensor]:
-    """LeRobot's windows for the config's delta indices, random values, no padding."""
-    g = torch.Generator().manual_seed(seed)
-    obs_t, act_t, rew_t = (
-        () if d is None else (len(d),)
-        for d in (cfg.observation_delta_indices, cfg.action_delta_indices, cfg.reward_delta_indices)
-    )
-    batch = {
-        "observation.state": torch.randn(batch_size, *obs_t, STATE_DIM, generator=g),
-        "observation.environment_state": torch.randn(batch_size, *obs_t, ENV_DIM, generator=g),
-        "action": torch.rand(batch_size, *act_t, ACTION_DIM, generator=g) * 2 - 1,
-        "next.reward": -torch.ones(batch_size, *rew_t),
-        "next.done": torch.zeros(batch_size, dtype=torch.bool),
-    }
-    for key, t in (
-        ("observation.state", obs_t),
-        ("observation.environment_state", obs_t),
-        ("action", act_t),
-        ("next.reward", rew_t),
-    ):
-        if t:
-            batch[f"{key}_is_pad"] = torch.zeros(batch_size, *t, dtype=torch.bool)
-    return {k: v.to(device) for k, v in batch.items()}
+PRESET = "cql_cpu_warm_start.yaml"
 
 
 def separate_update(policy_type: str, device: str) -> Callable[[], None]:
     """One update of one policy, as the fast trainer runs it."""
-    cfg, batch_size = make_config(policy_type, device)
+    cfg, batch_size = preset_policy_config(policy_type, PRESET, device)
     (policy,) = seed_policies(lambda: get_policy_class(policy_type)(cfg).to(device), [0])
     policy.metrics_as_floats = False
     optimizer = cfg.get_optimizer_preset().build(policy.get_optim_params())
-    batch = random_batch(cfg, batch_size, 0, device)
-
-    def update() -> None:
-        loss, _ = policy.forward(batch)
-        loss.backward()
-        optimizer.step()
-        optimizer.zero_grad(set_to_none=True)
-        policy.update()
-
-    return update
+    batch = random_policy_batch(cfg, batch_size, 0, device)
+    return update_step(policy, optimizer, batch)
 
 
 def batched_update(policy_type: str, num_seeds: int, device: str) -> Callable[[], None]:
     """One `SeedBatch.update` of `num_seeds` seeds, each on its own batch."""
-    cfg, batch_size = make_config(policy_type, device)
+    cfg, batch_size = preset_policy_config(policy_type, PRESET, device)
     seeds = list(range(num_seeds))
     policies = seed_policies(lambda: get_policy_class(policy_type)(cfg).to(device), seeds)
     seed_batch = SeedBatch(policies)
-    batch = stack_batches([random_batch(cfg, batch_size, s, device) for s in seeds])
+    batch = stack_batches([random_policy_batch(cfg, batch_size, s, device) for s in seeds])
     return lambda: seed_batch.update(batch)
 
 

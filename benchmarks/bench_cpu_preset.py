@@ -33,18 +33,13 @@ from dataclasses import asdict
 from pathlib import Path
 
 import torch
-import yaml
-from lerobot.configs import FeatureType, PolicyFeature, PreTrainedConfig
 from lerobot.optim import AdamConfig
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import median, other_cpu_percent, table  # noqa: E402
+from _common import median, other_cpu_percent, preset_policy_config, random_policy_batch, table, update_step  # noqa: E402
 
 import lerobot_histcql.policies  # noqa: E402, F401  (registers the policy types)
 from lerobot_histcql.networks import CriticEnsemble  # noqa: E402
-from lerobot_histcql.presets import PRESET_DIR  # noqa: E402
-
-STATE_DIM, ENV_DIM, ACTION_DIM, SEQUENCE_LENGTH = 12, 7, 11, 2
 
 
 def concatenated_pairs(
@@ -70,55 +65,14 @@ def make_update(policy_type: str, fused_adam: bool):
     function builds the same policy)."""
     from lerobot.policies.factory import get_policy_class
 
-    preset = yaml.safe_load((PRESET_DIR / "cql_cpu.yaml").read_text())
-    kwargs = dict(preset["policy"])
-    if policy_type != "cql":
-        kwargs["sequence_length"] = SEQUENCE_LENGTH
-    cfg = PreTrainedConfig.get_choice_class(policy_type)(
-        device="cpu",
-        input_features={
-            "observation.state": PolicyFeature(FeatureType.STATE, (STATE_DIM,)),
-            "observation.environment_state": PolicyFeature(FeatureType.ENV, (ENV_DIM,)),
-        },
-        output_features={"action": PolicyFeature(FeatureType.ACTION, (ACTION_DIM,))},
-        **kwargs,
-    )
+    cfg, batch_size = preset_policy_config(policy_type, "cql_cpu.yaml")
     torch.manual_seed(0)
     policy = get_policy_class(policy_type)(cfg)
     policy.metrics_as_floats = False
     adam = policy.config.get_optimizer_preset()  # what both trainers build
     opt = (adam if fused_adam else AdamConfig(**asdict(adam))).build(policy.get_optim_params())
-    batch_size = preset["batch_size"]
-    g = torch.Generator().manual_seed(0)
-    # LeRobot's windows for the policy's delta indices (a window's length, or none for a single frame)
-    obs_t, act_t, rew_t = (
-        () if d is None else (len(d),)
-        for d in (cfg.observation_delta_indices, cfg.action_delta_indices, cfg.reward_delta_indices)
-    )
-    batch = {
-        "observation.state": torch.randn(batch_size, *obs_t, STATE_DIM, generator=g),
-        "observation.environment_state": torch.randn(batch_size, *obs_t, ENV_DIM, generator=g),
-        "action": torch.rand(batch_size, *act_t, ACTION_DIM, generator=g) * 2 - 1,
-        "next.reward": -torch.ones(batch_size, *rew_t),
-        "next.done": torch.zeros(batch_size, dtype=torch.bool),
-    }
-    for key, t in (
-        ("observation.state", obs_t),
-        ("observation.environment_state", obs_t),
-        ("action", act_t),
-        ("next.reward", rew_t),
-    ):
-        if t:
-            batch[f"{key}_is_pad"] = torch.zeros(batch_size, *t, dtype=torch.bool)
-
-    def update() -> None:
-        loss, _ = policy.forward(batch)
-        loss.backward()
-        opt.step()
-        opt.zero_grad(set_to_none=True)
-        policy.update()
-
-    return update
+    batch = random_policy_batch(cfg, batch_size)
+    return update_step(policy, opt, batch)
 
 
 def updates_per_s(update, n: int) -> float:

@@ -191,13 +191,19 @@ class EnsembleMLP(nn.Module):
             # Inside torch.func transforms (vmap over seeds, grad) the custom autograd.Function, which has
             # no vmap rule, cannot run: the same arithmetic in plain autograd ops instead.
             return self.plain_forward(x, pairs, detach_params)
+        x, weights, biases = self._operands(x, detach_params)
+        return _EnsembleMLPFunction.apply(x, pairs, *weights, *biases)
+
+    def _operands(self, x: Tensor, detach_params: bool) -> tuple[Tensor, list[Tensor], list[Tensor]]:
+        """x as [E, N, in] (a shared [N, in] expanded), and the layers' weights and biases, detached on
+        request."""
         if x.dim() == 2:
             x = x.unsqueeze(0).expand(self.ensemble_size, -1, -1)
         weights = [layer.weight for layer in self.layers]
         biases = [layer.bias for layer in self.layers]
         if detach_params:
             weights, biases = [w.detach() for w in weights], [b.detach() for b in biases]
-        return _EnsembleMLPFunction.apply(x, pairs, *weights, *biases)
+        return x, weights, biases
 
     def plain_forward(self, x: Tensor, pairs: Tensor | None = None, detach_params: bool = False) -> Tensor:
         """`forward`'s arithmetic (the first layer split, x_b W_z computed once per state) in plain autograd
@@ -206,12 +212,7 @@ class EnsembleMLP(nn.Module):
         Unlike `reference_forward` it never builds the B * K pairs [x_b, pairs_bk]: for an RNN critic's
         256-D state that would multiply the first layer's work by about 25.
         """
-        if x.dim() == 2:
-            x = x.unsqueeze(0).expand(self.ensemble_size, -1, -1)
-        weights = [layer.weight for layer in self.layers]
-        biases = [layer.bias for layer in self.layers]
-        if detach_params:
-            weights, biases = [w.detach() for w in weights], [b.detach() for b in biases]
+        x, weights, biases = self._operands(x, detach_params)
         e, b, x_dim = x.shape
         h = torch.baddbmm(biases[0], x, weights[0][:, :x_dim])
         if pairs is not None:
