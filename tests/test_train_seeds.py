@@ -188,6 +188,54 @@ def test_without_random_draws_each_seed_trains_as_a_separate_run_and_resumes_as_
             _assert_close(a, b)
 
 
+def test_seed_output_dirs_put_each_seed_where_it_is_named_and_resume_there(converted, tmp_path, monkeypatch):
+    """`--seed_output_dirs=["a","b"]`: seed 0 writes folder a and seed 1 folder b, each a plain
+    single-seed run folder (the list is left out of train_config.json); the resume names them again
+    (as JSON: a resume reads its flags as JSON)."""
+    from lerobot_histcql.training.seeds_train import seed_output_dirs_flag
+
+    a, b = tmp_path / "runs" / "a" / "train", tmp_path / "runs" / "b" / "train"
+    base = [str(BIN / "lerobot-histcql-train"), f"--dataset.repo_id={REPO}", f"--dataset.root={converted}",
+            "--policy.device=cpu", "--batch_size=8", *TINY_BC_RNN, "--steps=2", "--save_freq=2",
+            "--log_freq=2", "--seeds=[0,1]"]  # fmt: skip
+    assert run_main([*base, seed_output_dirs_flag([a, b])], monkeypatch) == 0
+    assert sorted(p.name for p in (tmp_path / "runs").iterdir()) == ["a", "b"]
+    assert _files(a) == _files(b) and "checkpoints/000002/pretrained_model/model.safetensors" in _files(a)
+    for seed, run in ((0, a), (1, b)):
+        config = _train_config(run)
+        assert (config["seed"], config["output_dir"]) == (seed, str(run))
+        assert "seeds" not in config and "seed_output_dirs" not in config
+    config = b / "checkpoints" / "last" / "pretrained_model" / "train_config.json"
+    resume = [str(BIN / "lerobot-histcql-train"), f"--config_path={config}", "--resume=true", "--seeds=[0,1]",
+              seed_output_dirs_flag([a, b]), "--steps=4"]  # fmt: skip
+    assert run_main(resume, monkeypatch) == 0
+    assert _step(a) == _step(b) == 4 and _train_config(a)["seed"] == 0
+
+
+@pytest.mark.parametrize(
+    ("flags", "message"),
+    [
+        (["--seeds=[0,1]", "--seed_output_dirs=[{a}]"], "--seed_output_dirs names 1 folders for 2 seeds: one folder per seed"),
+        (["--seeds=[0,1]", "--seed_output_dirs=[{a},{a}]"], "--seed_output_dirs names a folder more than once"),
+        (["--seeds=[0,1]", "--seed_output_dirs=[{a},{b}]", "--output_dir={a}"],
+         "--output_dir and --seed_output_dirs are given together"),
+        (["--seed_output_dirs=[{a}]", "--output_dir={b}"], "--output_dir and --seed_output_dirs are given together"),
+        (["--seed_output_dirs=[{a}]"], "--seed_output_dirs names the folders of --seeds' seeds: pass --seeds too"),
+        (["--seeds=[0,1]", "--seed_output_dirs=[{a},{existing}]"], "--seed_output_dirs: {existing} already exists"),
+    ],
+)  # fmt: skip
+def test_seed_output_dirs_refusals(converted, tmp_path, monkeypatch, capfd, flags, message):
+    names = {"a": tmp_path / "a", "b": tmp_path / "b", "existing": tmp_path / "existing"}
+    names["existing"].mkdir()
+    argv = [str(BIN / "lerobot-histcql-train"), f"--dataset.repo_id={REPO}", f"--dataset.root={converted}",
+            "--policy.device=cpu", *TINY_CQL, "--steps=2", *(f.format(**names) for f in flags)]  # fmt: skip
+    assert run_main(argv, monkeypatch) == 1
+    err = capfd.readouterr().err
+    assert "Traceback" not in err
+    assert err.strip().splitlines()[-1].startswith(f"lerobot-histcql-train: error: {message.format(**names)}")
+    assert not names["a"].exists() and not names["b"].exists()
+
+
 def _signal_after_a_log(metrics: Path, signum: int, after_step: int) -> threading.Thread:
     """A thread sending `signum` to this process once `metrics` logs a step past `after_step`."""
 

@@ -1,5 +1,5 @@
 """`FastTrainConfig`: `lerobot-train`'s `TrainPipelineConfig` with the fast trainer's batch-size default
-and its two fields more, `--drop_non_finite` and `--seeds`."""
+and its fields more, `--drop_non_finite`, `--seeds` and `--seed_output_dirs`."""
 
 from __future__ import annotations
 
@@ -34,13 +34,18 @@ class FastTrainConfig(TrainPipelineConfig):
     all of them (`lerobot_histcql.training.seeds_train`), seed S into `<output_dir>/seed<S>/` as a
     separate `--seed=S` run writes it. Also left out of `train_config.json`: each seed's is a plain
     single-seed config.
+
+    `seed_output_dirs`: with `seeds`, each seed's run folder in place of `<output_dir>/seed<S>/` (one
+    folder per seed, in the order of `seeds`; the study harness trains its runs' seeds into their own
+    run folders). Left out of `train_config.json` too.
     """
 
     batch_size: int = DEFAULT_BATCH_SIZE
     drop_non_finite: bool = False
     seeds: list[int] | None = None
+    seed_output_dirs: list[Path] | None = None
 
     def _save_pretrained(self, save_directory: Path) -> None:
         config = draccus.encode(self)
-        del config["drop_non_finite"], config["seeds"]
+        del config["drop_non_finite"], config["seeds"], config["seed_output_dirs"]
         (Path(save_directory) / TRAIN_CONFIG_NAME).write_text(json.dumps(config, indent=4))

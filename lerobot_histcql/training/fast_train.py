@@ -210,6 +210,8 @@ class FastTrainer:
             raise ConfigValueError(
                 "FastTrainer trains one seed: --seeds runs go through train() (SeedsTrainer)"
             )
+        if cfg.seed_output_dirs is not None:
+            raise ConfigValueError("--seed_output_dirs names the folders of --seeds' seeds: pass --seeds too")
         if validate:
             cfg.validate()
         check_histcql_policy(cfg)

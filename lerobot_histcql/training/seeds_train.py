@@ -1,7 +1,7 @@
 """`lerobot-histcql-train --seeds=[0,1,2]`: one configuration trained for several seeds in one process.
 
 Each seed is a `FastTrainer` of its own, built from a copy of the config with `seed=S` and
-`output_dir=<output_dir>/seed<S>`: it starts from the weights, the minibatch generator and the env
+`output_dir=<output_dir>/seed<S>` (or the seed's folder of `--seed_output_dirs`): it starts from the weights, the minibatch generator and the env
 evaluation seeds of a separate `--seed=S` run, and writes that run's folder (checkpoints, metrics,
 summary, curve), so `lerobot-eval`, `--resume=true` of one seed folder as a separate run and anything
 reading a run folder read it unchanged. What the seeds share is the update: one `SeedBatch` step for all
@@ -18,6 +18,8 @@ every seed at the same safe point, each with its checkpoint.
 from __future__ import annotations
 
 import copy
+import json
+import shlex
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -38,10 +40,23 @@ def seed_dir(output_dir: Path, seed: int) -> Path:
     return Path(output_dir) / f"seed{seed}"
 
 
+def seed_output_dirs_flag(dirs: Sequence[Path]) -> str:
+    """`--seed_output_dirs=[...]` as JSON: a resume reads its flags as JSON (the config it continues is a
+    `train_config.json`), where an unquoted path is no value."""
+    return f"--seed_output_dirs={json.dumps([str(d) for d in dirs])}"
+
+
 def refuse_seed_with_seeds(argv: Sequence[str]) -> None:
-    """`--seed` names one run's seed and `--seeds` several: given both, which one is meant is unclear."""
-    if parser.parse_arg("seeds", list(argv)) is not None and parser.parse_arg("seed", list(argv)) is not None:
+    """`--seed` names one run's seed and `--seeds` several: given both, which one is meant is unclear.
+    Likewise `--output_dir` and `--seed_output_dirs`: the seed folders are the whole output."""
+    given = lambda name: parser.parse_arg(name, list(argv)) is not None  # noqa: E731
+    if given("seeds") and given("seed"):
         raise ConfigValueError("--seed and --seeds are given together: pass the seeds only, --seeds=[0,1,2]")
+    if given("seed_output_dirs") and given("output_dir"):
+        raise ConfigValueError(
+            "--output_dir and --seed_output_dirs are given together: the seed folders are the output, "
+            "pass --seed_output_dirs only"
+        )
 
 
 def _check_seeds(cfg: FastTrainConfig) -> list[int]:
@@ -51,6 +66,14 @@ def _check_seeds(cfg: FastTrainConfig) -> list[int]:
         raise ConfigValueError("--seeds is an empty list: name at least one seed, e.g. --seeds=[0,1,2]")
     if repeated := sorted({s for s in seeds if seeds.count(s) > 1}):
         raise ConfigValueError(f"--seeds names seed {repeated[0]} more than once: each seed trains one run")
+    dirs = cfg.seed_output_dirs
+    if dirs is not None:
+        if len(dirs) != len(seeds):
+            raise ConfigValueError(
+                f"--seed_output_dirs names {len(dirs)} folders for {len(seeds)} seeds: one folder per seed"
+            )
+        if len({Path(d).resolve() for d in dirs}) != len(dirs):
+            raise ConfigValueError("--seed_output_dirs names a folder more than once: each seed has its own")
     return seeds
 
 
@@ -76,10 +99,36 @@ def _seed_config(cfg: FastTrainConfig, seed: int, output_dir: Path) -> FastTrain
     resumed from the checkpoint of that folder named as `--config_path`'s (`last`, or a step)."""
     seed_cfg = copy.deepcopy(cfg)
     seed_cfg.seed, seed_cfg.seeds, seed_cfg.output_dir = seed, None, output_dir
+    seed_cfg.seed_output_dirs = None
     if cfg.resume:
         seed_cfg.checkpoint_path = output_dir / CHECKPOINTS_DIR / Path(cfg.checkpoint_path).name
         seed_cfg.policy.pretrained_path = seed_cfg.checkpoint_path / "pretrained_model"
     return seed_cfg
+
+
+def _seed_dirs(cfg: FastTrainConfig, seeds: list[int]) -> list[Path]:
+    """Each seed's run folder: `--seed_output_dirs`, else `<output_dir>/seed<S>` (`_batched_output_dir`).
+
+    The explicit folders are checked as `--output_dir` is for one run: new ones for a new run (a
+    separate run refuses an existing folder too), and on `--resume=true` the checkpoint `--config_path`
+    names belongs to one of them."""
+    if cfg.seed_output_dirs is None:
+        output_dir = _batched_output_dir(cfg)
+        return [seed_dir(output_dir, seed) for seed in seeds]
+    dirs = [Path(d) for d in cfg.seed_output_dirs]
+    if not cfg.resume:
+        if existing := [d for d in dirs if d.is_dir()]:
+            raise ConfigValueError(
+                f"--seed_output_dirs: {existing[0]} already exists and --resume is false; name new folders"
+            )
+        return dirs
+    run = Path(cfg.checkpoint_path).parent.parent  # <run>/checkpoints/<step> -> <run>
+    if run.resolve() not in {d.resolve() for d in dirs}:
+        raise ConfigValueError(
+            f"--resume=true --seed_output_dirs: --config_path must name a checkpoint of one of the seed "
+            f"folders ({', '.join(map(str, dirs))}), got one of {run}"
+        )
+    return dirs
 
 
 def _batched_output_dir(cfg: FastTrainConfig) -> Path:
@@ -104,14 +153,14 @@ class SeedsTrainer:
         cfg.validate()  # once: resolves --policy.path, --config_path and the optimizer preset
         _check_supported(cfg)
         self.cfg = cfg
-        self.output_dir = _batched_output_dir(cfg)
+        self.seed_dirs = _seed_dirs(cfg, self.seeds)
         self.trainers = [
             FastTrainer(
-                _seed_config(cfg, seed, seed_dir(self.output_dir, seed)),
+                _seed_config(cfg, seed, folder),
                 before_save=lambda step, s=s: self._copy_optimizer_state(s),
                 validate=False,
             )
-            for s, seed in enumerate(self.seeds)
+            for s, (seed, folder) in enumerate(zip(self.seeds, self.seed_dirs, strict=True))
         ]
         steps = {t.step for t in self.trainers}
         if len(steps) > 1:
@@ -121,7 +170,7 @@ class SeedsTrainer:
             raise ConfigValueError(
                 f"--resume=true --seeds: the seeds' checkpoints are at different steps ({at}): resume them "
                 f"from a step all of them saved, step {min(steps)} or earlier (--config_path="
-                f"{seed_dir(self.output_dir, self.seeds[0])}/checkpoints/<step>/pretrained_model/"
+                f"{self.seed_dirs[0]}/checkpoints/<step>/pretrained_model/"
                 "train_config.json), or each seed folder as a separate run"
             )
         first = self.trainers[0]
@@ -159,11 +208,14 @@ class SeedsTrainer:
         first = self.trainers[0]
         last = first.output_dir / CHECKPOINTS_DIR / LAST_CHECKPOINT_LINK
         seeds = ",".join(map(str, self.seeds))
+        if self.cfg.seed_output_dirs is None:
+            where, dirs_flag = f"{self.seed_dirs[0].parent}/seed<S>/checkpoints/last", ""
+        else:  # the resume needs the folders again: they are not in train_config.json
+            where = "each seed folder's checkpoints/last"
+            dirs_flag = " " + shlex.quote(seed_output_dirs_flag(self.seed_dirs))
         if last.is_dir():
-            saved = (
-                f"checkpoints of step {checkpoint_step(last)} in {self.output_dir}/seed<S>/checkpoints/last"
-            )
-            how = f"continue with {first.resume_flags()} --seeds=[{seeds}]"
+            saved = f"checkpoints of step {checkpoint_step(last)} in {where}"
+            how = f"continue with {first.resume_flags()} --seeds=[{seeds}]{dirs_flag}"
         else:
             saved, how = "no checkpoint was written", "start it again"
         return TrainingInterrupted(
