@@ -192,7 +192,7 @@ def test_seed_output_dirs_put_each_seed_where_it_is_named_and_resume_there(conve
     """`--seed_output_dirs=["a","b"]`: seed 0 writes folder a and seed 1 folder b, each a plain
     single-seed run folder (the list is left out of train_config.json); the resume names them again
     (as JSON: a resume reads its flags as JSON)."""
-    from lerobot_histcql.training.seeds_train import seed_output_dirs_flag
+    from lerobot_histcql.training.seed_flags import seed_output_dirs_flag
 
     a, b = tmp_path / "runs" / "a" / "train", tmp_path / "runs" / "b" / "train"
     base = [str(BIN / "lerobot-histcql-train"), f"--dataset.repo_id={REPO}", f"--dataset.root={converted}",

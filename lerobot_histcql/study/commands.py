@@ -8,6 +8,7 @@ from pathlib import Path
 from lerobot_histcql.study.flags import flag_value
 from lerobot_histcql.study.model import RunSpec
 from lerobot_histcql.study.sources import DataSource
+from lerobot_histcql.training.seed_flags import seed_output_dirs_flag, seeds_flag
 
 BIN = Path(sys.executable).parent
 
@@ -66,6 +67,23 @@ def resume_command(run: RunSpec, config: Path, dataset: Path, out: Path) -> list
         f"--dataset.root={dataset}",
         *run.dataset.resume_flags(dataset),
     ]
+
+
+def _as_seed_group(args: list[str], runs: list[RunSpec], outs: list[Path]) -> list[str]:
+    """A run's command made its seed group's: every run's seed and training folder, in `runs`' order."""
+    own = ("--seed=", "--output_dir=")
+    return [a for a in args if not a.startswith(own)] + [seeds_flag([r.seed for r in runs]),
+                                                          seed_output_dirs_flag(outs)]  # fmt: skip
+
+
+def group_train_command(runs: list[RunSpec], dataset: Path, outs: list[Path]) -> list[str]:
+    """The runs of a seed group (`seed_groups`) trained in one `--seeds` process, run i into `outs[i]`."""
+    return _as_seed_group(train_command(runs[0], dataset, outs[0]), runs, outs)
+
+
+def group_resume_command(runs: list[RunSpec], config: Path, dataset: Path, outs: list[Path]) -> list[str]:
+    """A seed group continued from its runs' checkpoints of one step; `config` is the first run's."""
+    return _as_seed_group(resume_command(runs[0], config, dataset, outs[0]), runs, outs)
 
 
 def eval_command(run: RunSpec, checkpoint: Path, out: Path, dataset: Path) -> list[str]:

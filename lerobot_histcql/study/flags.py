@@ -12,6 +12,7 @@ RESERVED_FLAGS = frozenset(
     {"steps", "seed", "output_dir", "resume", "config_path", "dataset.repo_id", "dataset.root", "policy.type"}
     | {"policy.device", "env.type", "env.task", "env.obs_types", "env_eval_freq", "eval.n_episodes"}
     | {"dataset.eval_split", "eval_steps", "env.dataset_root", "env.dataset_file"}
+    | {"seeds", "seed_output_dirs"}  # a seed group's (`batch_seeds`)
 )
 
 

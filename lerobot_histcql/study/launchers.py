@@ -1,12 +1,14 @@
 """Where a study's runs execute: here, `jobs` at a time, or as tasks on a Ray cluster.
 
-Both launchers first prepare each dataset once, then hand out the runs; each run is
-`runner.execute_run`, so a run behaves the same wherever it executes (Ray needs the study folder
-on a filesystem every node sees). A progress bar counts finished runs and shows what is active.
+Both launchers first prepare each dataset once, then hand out the jobs: a run, or the runs of a seed
+group that train in one process (`seed_groups`, the spec's `batch_seeds`), one job either way (one
+thread here with one job's cores, one Ray task). Each job is `seed_groups.execute_job`, so a run
+behaves the same wherever it executes (Ray needs the study folder on a filesystem every node sees).
+A progress bar counts finished runs and shows what is active.
 
 A Ray node lost mid-run (its machine gone, its processes killed) takes its runs' tasks with it: Ray
-starts them again on the nodes left (`RUN_RETRIES`), where `execute_run` takes the run's lock once the
-dead holder's is released and resumes the training from its last checkpoint. A run that failed on its
+starts them again on the nodes left (`RUN_RETRIES`), where the job takes its runs' locks once the
+dead holder's are released and resumes the training from the last checkpoint. A run that failed on its
 own (`StageFailed`) is not retried.
 """
 
@@ -24,7 +26,7 @@ from lerobot_histcql.study.datasets import prepare_dataset
 from lerobot_histcql.study.model import RunSpec
 from lerobot_histcql.study.processes import StageFailed, StudyInterrupted
 from lerobot_histcql.study.records import DONE
-from lerobot_histcql.study.runner import execute_run
+from lerobot_histcql.study.seed_groups import execute_job, seed_groups
 from lerobot_histcql.study.sources import DataSource
 
 POLL_S = 2.0
@@ -110,26 +112,31 @@ def run_local(runs: list[RunSpec], root: Path, jobs: int, prov: dict, progress: 
     prepare_datasets(_unique_datasets(todo), root, jobs, progress)
     with ThreadPoolExecutor(max_workers=jobs) as pool:
         bar = _Progress(root, runs, progress)
-        pending: dict[Future, RunSpec] = {pool.submit(execute_run, r, root, threads, prov): r for r in todo}
+        pending: dict[Future, list[RunSpec]] = {
+            pool.submit(execute_job, job, root, threads, prov): job for job in seed_groups(todo)
+        }
         results = _drain(pending, bar, lambda f: f.result(), lambda fs: wait(fs, POLL_S, FIRST_COMPLETED)[0])
     return skipped + results
 
 
 def _drain(pending: dict, bar: _Progress, get: Callable, wait_some: Callable) -> list[dict]:
-    """Collect results as runs finish; a failed run is reported with the others, not fatal to them."""
+    """Collect results as jobs finish (a list of results each); a failed job is reported with the
+    others, not fatal to them."""
     results = []
     try:
         while pending:
             done = wait_some(list(pending))
+            finished = 0
             for handle in done:
-                run = pending.pop(handle)
+                job = pending.pop(handle)
+                finished += len(job)
                 try:
-                    results.append(get(handle))
+                    results.extend(get(handle))
                 except StageFailed as e:
-                    results.append({"id": run.id, "status": "failed", "error": str(e)})
+                    results.extend({"id": r.id, "status": "failed", "error": str(e)} for r in job)
                 except StudyInterrupted:
-                    results.append({"id": run.id, "status": "interrupted"})
-            bar.update(list(pending.values()), len(done))
+                    results.extend({"id": r.id, "status": "interrupted"} for r in job)
+            bar.update([r for job in pending.values() for r in job], finished)
     finally:
         bar.close()
     return results
@@ -177,11 +184,11 @@ def run_ray(
     threads = cpus_per_run or threads_per_job(jobs)
     try:
         remote_dataset = ray.remote(num_cpus=threads)(prepare_dataset)
-        remote_run = ray.remote(num_cpus=threads, max_retries=RUN_RETRIES)(execute_run)
+        remote_job = ray.remote(num_cpus=threads, max_retries=RUN_RETRIES)(execute_job)
         todo, skipped = _split_done(runs, root)
         ray.get([remote_dataset.remote(d, root, threads) for d in _unique_datasets(todo)])
         bar = _Progress(root, runs, progress)
-        pending = {remote_run.remote(r, root, threads, prov): r for r in todo}
+        pending = {remote_job.remote(job, root, threads, prov): job for job in seed_groups(todo)}
 
         def get(ref):
             try:

@@ -92,6 +92,15 @@ class RunSpec:
     device: str
     evaluation: EvalSpec
     train_flags: tuple[str, ...]  # preset, then the method's overrides, then the scan point's
+    # Trained with its seed group's other seeds in one `--seeds` process (the spec's `batch_seeds`): how
+    # the run executes, like `--jobs`, so neither its identity nor `to_dict` holds it; the provenance of
+    # a run trained so does (`seed_groups`).
+    batch_seeds: bool = False
+
+    @property
+    def seed_group_key(self) -> str:
+        """Equal for the runs that differ in their seed only: everything their training is given but it."""
+        return short_hash({k: v for k, v in self.identity.items() if k != "seed"} | {"log": self.log_every})
 
     @property
     def identity(self) -> dict:
@@ -173,6 +182,14 @@ class Study:
     log_every: int | None = None
     presets: dict[str, dict] = field(default_factory=dict)
     source: dict = field(default_factory=dict)  # the spec as read, after --set and --preset
+    batch_seeds: bool | str = "auto"  # true | false | auto: off on a CPU (see `groups_seeds`)
+
+    @property
+    def groups_seeds(self) -> bool:
+        """Whether a method's seeds train in one batched process. `auto` does so off the CPU only: on a
+        CPU the batched update is not faster (0.91-0.99x per seed, benchmarks/results/README.md) and
+        its random draws are not a separate run's, so a CPU study trains as it always did."""
+        return self.device != "cpu" if self.batch_seeds == "auto" else bool(self.batch_seeds)
 
     @property
     def trains(self) -> bool:
@@ -225,6 +242,7 @@ class Study:
                 device=self.device,
                 evaluation=self.evaluation,
                 train_flags=self._train_flags(method, point),
+                batch_seeds=self.groups_seeds,
             )
             runs.setdefault(run.id, run)
         return list(runs.values())

@@ -31,6 +31,7 @@ from lerobot_histcql.study.sources import DATASET_FILE_FLAG, parse_datasets
 STUDY_KEYS = {"name", "title", "thesis", "seeds", "steps", "device", "preset", "presets", "datasets"}
 STUDY_KEYS |= {"methods", "evaluation", "scan", "table", "figures", "save_every", "log_every", "notes"}
 STUDY_KEYS |= {"cell_notes", "comparisons"}  # for the report only: they change no run
+STUDY_KEYS |= {"batch_seeds"}  # how the runs execute: changes no run id
 EVAL_KEYS = {"every", "episodes", "final_episodes", "checkpoints", "seed_base", "batch_size"}
 EVAL_KEYS |= {"validation_split", "validation_every", "env_overrides"}
 
@@ -80,6 +81,7 @@ def load_study(
         log_every=r.get("log_every", int, None, positive),
         presets=presets,
         source=raw,
+        batch_seeds=r.get("batch_seeds", (bool, str), "auto", lambda v: isinstance(v, bool) or v == "auto"),
     )
     _check_study(path, study)
     apply_dataset_files(study, list(dataset_files))

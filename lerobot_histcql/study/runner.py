@@ -37,15 +37,19 @@ from lerobot_histcql.study.records import DONE, ReEvaluation, RunResult, read_js
 __all__ = ["DONE", "StageFailed", "execute_run", "prepare_dataset"]
 
 
-def _checkpoint(run_dir: Path, which: str) -> Path:
+def checkpoint(run_dir: Path, which: str) -> Path:
     return run_dir / "train" / "checkpoints" / which / "pretrained_model"
 
 
-def _train(run: RunSpec, run_dir: Path, dataset: Path, threads: int | None) -> None:
+def trained(run_dir: Path) -> bool:
+    return (run_dir / "train" / "summary.json").is_file()
+
+
+def train(run: RunSpec, run_dir: Path, dataset: Path, threads: int | None) -> None:
     out = run_dir / "train"
-    if (out / "summary.json").is_file():
+    if trained(run_dir):
         return
-    config = _checkpoint(run_dir, "last") / "train_config.json"
+    config = checkpoint(run_dir, "last") / "train_config.json"
     if config.is_file():
         args = resume_command(run, config, dataset, out)
     else:
@@ -57,14 +61,14 @@ def _train(run: RunSpec, run_dir: Path, dataset: Path, threads: int | None) -> N
 def _evaluate(
     run: RunSpec, run_dir: Path, dataset: Path, which: str, threads: int | None
 ) -> ReEvaluation | None:
-    checkpoint = _checkpoint(run_dir, which)
-    if not checkpoint.is_dir() or run.evaluation.final_episodes == 0:
+    saved = checkpoint(run_dir, which)
+    if not saved.is_dir() or run.evaluation.final_episodes == 0:
         return None  # no best checkpoint without evaluations or a validation split
     out = run_dir / f"eval_{which}"
     info_file = out / "eval_info.json"
     if not info_file.is_file():
         shutil.rmtree(out, ignore_errors=True)
-        args = eval_command(run, checkpoint, out, dataset)
+        args = eval_command(run, saved, out, dataset)
         run_command(args, run_dir / "logs" / f"eval_{which}.log", threads, run.id)
     return read_reevaluation(info_file, run.evaluation.final_seed(run.seed))
 
@@ -72,7 +76,7 @@ def _evaluate(
 def run_config(run: RunSpec, root: Path, run_dir: Path, dataset: Path) -> dict:
     """`run.json`: the run, the commands that make it and the seeds behind its numbers."""
     evals = {
-        f"eval_{w}": eval_command(run, _checkpoint(run_dir, w), run_dir / f"eval_{w}", dataset)
+        f"eval_{w}": eval_command(run, checkpoint(run_dir, w), run_dir / f"eval_{w}", dataset)
         for w in run.evaluation.checkpoints
     }
     demos = run.dataset.demos_id
@@ -97,15 +101,23 @@ def _executions(run_dir: Path) -> list[dict]:
         return []
 
 
-def _run_stages(run: RunSpec, root: Path, run_dir: Path, threads: int | None, prov: dict) -> RunResult:
-    dataset = prepare_dataset(run.dataset, root, threads)
+def record_start(
+    run: RunSpec, root: Path, run_dir: Path, dataset: Path, prov: dict, seed_group: dict | None = None
+) -> dict:
+    """`run.json` and `provenance.json` with this invocation's execution (and, for a run its seed group
+    trains now, that group: `seed_groups`); the run's config."""
     config = run_config(run, root, run_dir, dataset)
     atomic_write_json(run_dir / "run.json", config)
-    atomic_write_json(
-        run_dir / "provenance.json", prov | {"executions": _executions(run_dir) + [execution()]}
-    )
-    start = time.perf_counter()
-    _train(run, run_dir, dataset, threads)
+    this = execution() | ({"seed_group": seed_group} if seed_group else {})
+    atomic_write_json(run_dir / "provenance.json", prov | {"executions": _executions(run_dir) + [this]})
+    return config
+
+
+def finish_run(
+    run: RunSpec, run_dir: Path, dataset: Path, config: dict, threads: int | None, start: float
+) -> RunResult:
+    """The trained run's evaluations and its result (then `done`); `start` is when this invocation began
+    working on it."""
     result: RunResult = {"id": run.id} | read_training(run_dir / "train", run)
     for which in run.evaluation.checkpoints:
         result[f"{which}_eval"] = _evaluate(run, run_dir, dataset, which, threads)
@@ -117,13 +129,25 @@ def _run_stages(run: RunSpec, root: Path, run_dir: Path, threads: int | None, pr
     return result
 
 
+def _run_stages(run: RunSpec, root: Path, run_dir: Path, threads: int | None, prov: dict) -> RunResult:
+    dataset = prepare_dataset(run.dataset, root, threads)
+    config = record_start(run, root, run_dir, dataset, prov)
+    start = time.perf_counter()
+    train(run, run_dir, dataset, threads)
+    return finish_run(run, run_dir, dataset, config, threads, start)
+
+
 LOCK_POLL_S = 1.0
+
+
+def run_lock(run_dir: Path) -> FileLock:
+    return FileLock(str(run_dir / ".lock"))
 
 
 def _lock_run(run_dir: Path) -> FileLock:
     """The run's lock, waited for while another invocation holds it (polling, so a signal to this
     study still stops it): two invocations on one folder train each run once, and both finish."""
-    lock = FileLock(str(run_dir / ".lock"))
+    lock = run_lock(run_dir)
     while True:
         RUNNING.raise_if_stopped()
         try:
@@ -133,18 +157,22 @@ def _lock_run(run_dir: Path) -> FileLock:
             continue
 
 
+def skipped(run_dir: Path) -> dict:
+    return read_record(run_dir / "result.json") | {"status": "skipped"}
+
+
 def execute_run(run: RunSpec, root: Path, threads: int | None, prov: dict) -> dict:
     """Run `run` to completion (or finish what an earlier invocation started); returns its result.
 
     A run another invocation holds is waited for; finished there, it is `skipped` here."""
     run_dir = root / "runs" / run.id
     if (run_dir / DONE).is_file():
-        return read_record(run_dir / "result.json") | {"status": "skipped"}
+        return skipped(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     lock = _lock_run(run_dir)
     try:
         if (run_dir / DONE).is_file():  # finished by the invocation that held the lock
-            return read_record(run_dir / "result.json") | {"status": "skipped"}
+            return skipped(run_dir)
         return _run_stages(run, root, run_dir, threads, prov) | {"status": "finished"}
     finally:
         lock.release()

@@ -18,7 +18,6 @@ every seed at the same safe point, each with its checkpoint.
 from __future__ import annotations
 
 import copy
-import json
 import shlex
 from collections.abc import Sequence
 from pathlib import Path
@@ -33,17 +32,12 @@ from lerobot_histcql.training.checkpoints import checkpoint_step
 from lerobot_histcql.training.config import FastTrainConfig
 from lerobot_histcql.training.fast_train import FastTrainer, check_histcql_policy, run_trainers
 from lerobot_histcql.training.interrupts import StopOnSignal, TrainingInterrupted
+from lerobot_histcql.training.seed_flags import seed_output_dirs_flag, seeds_flag
 
 
 def seed_dir(output_dir: Path, seed: int) -> Path:
     """Where seed `seed` of a batched run in `output_dir` writes its run folder."""
     return Path(output_dir) / f"seed{seed}"
-
-
-def seed_output_dirs_flag(dirs: Sequence[Path]) -> str:
-    """`--seed_output_dirs=[...]` as JSON: a resume reads its flags as JSON (the config it continues is a
-    `train_config.json`), where an unquoted path is no value."""
-    return f"--seed_output_dirs={json.dumps([str(d) for d in dirs])}"
 
 
 def refuse_seed_with_seeds(argv: Sequence[str]) -> None:
@@ -207,7 +201,6 @@ class SeedsTrainer:
             trainer.save_on_stop()
         first = self.trainers[0]
         last = first.output_dir / CHECKPOINTS_DIR / LAST_CHECKPOINT_LINK
-        seeds = ",".join(map(str, self.seeds))
         if self.cfg.seed_output_dirs is None:
             where, dirs_flag = f"{self.seed_dirs[0].parent}/seed<S>/checkpoints/last", ""
         else:  # the resume needs the folders again: they are not in train_config.json
@@ -215,7 +208,7 @@ class SeedsTrainer:
             dirs_flag = " " + shlex.quote(seed_output_dirs_flag(self.seed_dirs))
         if last.is_dir():
             saved = f"checkpoints of step {checkpoint_step(last)} in {where}"
-            how = f"continue with {first.resume_flags()} --seeds=[{seeds}]{dirs_flag}"
+            how = f"continue with {first.resume_flags()} {seeds_flag(self.seeds)}{dirs_flag}"
         else:
             saved, how = "no checkpoint was written", "start it again"
         return TrainingInterrupted(
