@@ -188,6 +188,7 @@ def test_a_grouped_study_trains_both_seeds_in_one_process_into_runs_as_they_are_
 
 
 @pytest.mark.slow
+@pytest.mark.outside_ci  # seed groups are off on a CPU by default; `make test-slow`
 def test_a_run_another_invocation_holds_is_left_out_of_the_group(grouped, tmp_path):
     """Seed 1's run held by another invocation: seed 0 trains alone (no waiting while holding its lock),
     then seed 1 is waited for and, finished by its holder, skipped."""
@@ -217,6 +218,7 @@ def test_a_run_another_invocation_holds_is_left_out_of_the_group(grouped, tmp_pa
 
 
 @pytest.mark.slow
+@pytest.mark.outside_ci  # seed groups are off on a CPU by default; `make test-slow`
 def test_an_interrupted_group_resumes_as_one(grouped, tmp_path):
     """SIGTERM to the study mid-training: both seeds saved at one step; the next invocation continues
     them in one `--resume=true --seeds` process to the last step."""
