@@ -40,6 +40,26 @@ def check_human_proxy_settings(
         raise ValueError(f"speed_range must satisfy 0 < low <= high <= 1, got {speed_range}")
 
 
+def next_overshoot_bias(
+    bias: np.ndarray,
+    translation: np.ndarray,
+    rng: np.random.Generator,
+    overshoot_prob: float,
+    overshoot_dist: float,
+    correction_decay: float,
+) -> np.ndarray:
+    """A human proxy's overshoot after a command with this `translation` (its first three actions): while
+    it moves with no overshoot under way, it starts one with probability `overshoot_prob` (a bias of
+    `overshoot_dist` along the motion); otherwise the bias it has decays by `correction_decay` and ends
+    below 1 mm. The random draw is made only when an overshoot can start (gym-grasp's and robosuite's
+    proxies share this, and their recorded demos depend on that order)."""
+    moving = np.linalg.norm(translation) > 0.5
+    if moving and not bias.any() and rng.random() < overshoot_prob:
+        return overshoot_dist * translation / np.linalg.norm(translation)
+    bias = bias * correction_decay
+    return np.zeros(3) if np.linalg.norm(bias) < 1e-3 else bias
+
+
 @dataclass
 class MachineDemonstrator:
     """Markovian scripted expert with i.i.d. Gaussian action noise (std `noise_std`)."""
@@ -143,13 +163,9 @@ class HumanDemonstrator:
         seen["palm_pos"] = seen["palm_pos"] - self._bias
         seen["gains"] = self.gains
         a = expert_action(self.task, seen)
-        moving = np.linalg.norm(a[:3]) > 0.5
-        if moving and not self._bias.any() and self.rng.random() < self.overshoot_prob:
-            self._bias = self.overshoot_dist * a[:3] / np.linalg.norm(a[:3])
-        else:
-            self._bias = self._bias * self.correction_decay
-            if np.linalg.norm(self._bias) < 1e-3:
-                self._bias = np.zeros(3)
+        self._bias = next_overshoot_bias(
+            self._bias, a[:3], self.rng, self.overshoot_prob, self.overshoot_dist, self.correction_decay
+        )
         speed = 1.0 if holding else self._speed * min(1.0, self._t / max(self.ramp_steps, 1))
         a[:6] = np.clip(a[:6], -speed, speed)  # the demo's speed caps how fast the hand moves
         rho = self.noise_correlation

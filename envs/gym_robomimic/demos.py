@@ -36,7 +36,7 @@ from typing import Any
 
 import h5py
 import numpy as np
-from gym_grasp.demonstrators import check_human_proxy_settings
+from gym_grasp.demonstrators import check_human_proxy_settings, next_overshoot_bias
 from tqdm import tqdm
 
 from lerobot_histcql.atomic import atomic_path
@@ -394,13 +394,9 @@ class HumanProxy:
             return hold
         seen["eef"] = seen["eef"] - self._bias  # overshoot: it believes the hand is behind where it is
         action = self.expert.act(seen)
-        moving = np.linalg.norm(action[:3]) > 0.5
-        if moving and not self._bias.any() and self.rng.random() < self.overshoot_prob:
-            self._bias = self.overshoot_dist * action[:3] / np.linalg.norm(action[:3])
-        else:
-            self._bias = self._bias * self.correction_decay
-            if np.linalg.norm(self._bias) < 1e-3:
-                self._bias = np.zeros(3)
+        self._bias = next_overshoot_bias(
+            self._bias, action[:3], self.rng, self.overshoot_prob, self.overshoot_dist, self.correction_decay
+        )
         # signal-dependent noise: the larger the command (before the speed cap), the noisier the hand
         loud = self.fine_noise + (1.0 - self.fine_noise) * min(1.0, float(np.max(np.abs(action[:3]))))
         speed = self._speed * min(1.0, self._t / max(self.ramp_steps, 1))
