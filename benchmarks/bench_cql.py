@@ -74,10 +74,8 @@ def use_setting(name: str, algo: str = "cql") -> None:
 
 # Whether each implementation, as its users run it, keeps freed CPU memory (see lerobot_histcql.cpu_memory).
 MALLOC_AS_SHIPPED = {"ours": "retain", "robomimic": "default", "d3rlpy": "default"}
-SHIPPED = {(impl, algo) for impl in ("ours", "d3rlpy") for algo in ALGOS} | {
-    ("robomimic", "cql"),
-    ("robomimic", "iql"),
-}
+# The algorithms each other library ships (robomimic has no Cal-QL).
+OTHERS_ALGOS = {"d3rlpy": ALGOS, "robomimic": ("cql", "iql")}
 
 
 # ---- measurement helpers ---------------------------------------------------------------------------
@@ -371,7 +369,7 @@ def main() -> None:
         others = [
             i
             for i in ("robomimic", "d3rlpy")
-            if (i, args.algo) in SHIPPED and not (CAMERA and i == "robomimic")
+            if args.algo in OTHERS_ALGOS[i] and not (CAMERA and i == "robomimic")
         ]
         jobs += [(args.others, impl, []) for impl in others]
         if args.retained_others:
