@@ -166,9 +166,9 @@ def preset_settings(preset: str, data: dict[str, Any]) -> dict[str, Any]:
     return our_settings("cql", data.get("policy") or {}, data.get("batch_size"), f"preset {preset}")
 
 
-def method_settings(spec: str, method_name: str) -> tuple[str, dict[str, Any], int | None]:
+def method_settings(spec: str, method_name: str) -> tuple[str, dict[str, Any], int | None, str]:
     """Policy type, settings and steps of one method of a study spec, as the study passes them to
-    `lerobot-histcql-train`: the method's preset, then its overrides."""
+    `lerobot-histcql-train` (the method's preset, then its overrides), and how messages name them."""
     from lerobot_histcql.study.cli import resolve_spec
     from lerobot_histcql.study.presets import preset_overrides
     from lerobot_histcql.study.spec import SpecError, load_study
@@ -188,7 +188,8 @@ def method_settings(spec: str, method_name: str) -> tuple[str, dict[str, Any], i
     if other:
         fail(f"--method {method_name}: flags {other} have no d3rlpy counterpart here")
     source = f"{spec} method {method_name!r}"
-    return method.policy, our_settings(method.policy, policy, flags.get("batch_size"), source), study.steps
+    ours = our_settings(method.policy, policy, flags.get("batch_size"), source)
+    return method.policy, ours, study.steps, source
 
 
 def check_mappable(ours: dict[str, Any], algo: str, source: str) -> None:
@@ -595,8 +596,7 @@ def main(argv: list[str] | None = None) -> None:
         fail(f"--task {task}: the dataset was recorded in {data.task} ({args.dataset}/meta/source.json)")
     env_cfg = grasp_env_config(data, task)
     if args.spec is not None:
-        algo, ours, steps = method_settings(args.spec, args.method)
-        source = f"{args.spec} method {args.method!r}"
+        algo, ours, steps, source = method_settings(args.spec, args.method)
     else:
         preset = read_preset(args.preset)
         algo, ours, steps, source = (

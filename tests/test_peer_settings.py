@@ -25,7 +25,7 @@ def peer():
 
 
 def test_iql_method_maps_its_overrides_over_the_iql_defaults(peer):
-    algo, ours, steps = peer.method_settings("iql_calql_human", "IQL")
+    algo, ours, steps, _ = peer.method_settings("iql_calql_human", "IQL")
     assert (algo, steps) == ("iql", 20000)
     assert ours["actor_layer_dims"] == [1024, 1024] and ours["value_layer_dims"] == [128, 128]
     assert (ours["actor_lr"], ours["critic_lr"], ours["value_lr"], ours["batch_size"]) == (
@@ -41,7 +41,7 @@ def test_iql_method_maps_its_overrides_over_the_iql_defaults(peer):
 def test_calql_method_is_cql_cpu(peer):
     """The spec's Cal-QL repeats cql_cpu's settings, so its peer trains d3rlpy's CalQL on exactly what the
     CQL peer row trains d3rlpy's CQL on."""
-    algo, ours, _ = peer.method_settings("iql_calql_human", "Cal-QL")
+    algo, ours, _, _ = peer.method_settings("iql_calql_human", "Cal-QL")
     preset = peer.preset_settings("cql_cpu", peer.read_preset("cql_cpu"))
     assert algo == "calql"
     assert {k: ours[k] for k in peer.CQL_KEYS} == {k: preset[k] for k in peer.CQL_KEYS}
@@ -55,7 +55,7 @@ def test_calql_method_is_cql_cpu(peer):
     ],
 )
 def test_unmappable_settings_are_refused(peer, capsys, method, expected):
-    algo, ours, _ = peer.method_settings("iql_calql_human", method)
+    algo, ours, _, _ = peer.method_settings("iql_calql_human", method)
     with pytest.raises(SystemExit) as e:
         peer.check_mappable(ours, algo, method)
     assert e.value.code == 2 and expected in capsys.readouterr().err
